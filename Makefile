@@ -50,5 +50,20 @@ bench: setup
 	$(PY) -m lab.bench_stats
 	@if [ -f scripts/bench_api.py ]; then $(PY) scripts/bench_api.py; fi
 
+# The paper's Tables 3-5 and Figures 6-11 in the frozen gadanho2003 world (issue 9). Resumable:
+# finished chunks are skipped. The paper's protocol is REPRO_TRIALS=100 REPRO_STEPS=3000000;
+# the committed results use the budget below (docs/reproduction.md says why).
+REPRO_TRIALS ?= 20
+REPRO_STEPS ?= 3000000
+REPRO_JOBS ?= 2
+REPRO_DIR ?= results/gadanho2003-$(REPRO_TRIALS)x$(REPRO_STEPS)
+REPRO := .venv/bin/alec reproduce --out $(REPRO_DIR) --trials $(REPRO_TRIALS) --steps $(REPRO_STEPS)
+
+reproduce: setup
+	$(REPRO) --jobs $(REPRO_JOBS)
+	.venv/bin/alec report $$($(REPRO) --list) --out docs --name reproduction.md \
+	  --figures reproduction-figures --title "Reproduction of Gadanho (2003)" \
+	  --notes docs/reproduction-notes.md
+
 clean:
 	rm -rf .venv frontend/node_modules frontend/dist .mypy_cache .ruff_cache .pytest_cache

@@ -267,12 +267,17 @@ class QNetSpec(Frozen):
     """[DEFAULT D14] hidden-unit activation; the output is linear."""
     init_scale: Annotated[float, Field(gt=0, le=10)] = 0.1
     """[DEFAULT D14] weights start U(−init_scale, init_scale), biases 0."""
-    learning_rate: Annotated[float, Field(ge=0, le=10)] = 0.1
-    """[DEFAULT D14] η of online SGD on the squared TD error (no momentum, no replay)."""
+    learning_rate: Annotated[float, Field(ge=0, le=10)] = 0.03
+    """[DEFAULT D14] η of online SGD on the squared TD error (no momentum, no replay).
+    Calibrated on EBII (docs/calibration.md §4, 10 trials × 2,000,000 steps, last sixth): the
+    spec's 0.1 held energy 0.07, 0.03 held 0.10 (0.15 with T = 0.05), 0.01 learned too slowly
+    (0.05), 0.05 lost some trials (0.12 ± 0.04)."""
     gamma: Annotated[float, Field(ge=0, lt=1)] = 0.9
     """[DEFAULT D15] discount factor γ."""
-    temperature: Annotated[float, Field(gt=0, le=100)] = 0.1
-    """[DEFAULT D15] Boltzmann–Gibbs temperature T."""
+    temperature: Annotated[float, Field(gt=0, le=100)] = 0.05
+    """[DEFAULT D15] Boltzmann–Gibbs temperature T. Calibrated with η = 0.03 on EBII
+    (docs/calibration.md §4): T = 0.05 held energy 0.146 ± 0.014 against 0.095 at the spec's 0.1
+    and 0.103 ± 0.046 at 0.02 (greedier: some trials stop for good)."""
     learning: bool = True
     """False freezes the networks at their initial weights (only-cognitive, no-learning)."""
     reward: Literal["trigger", "interval_mean"] = "trigger"

@@ -5,11 +5,14 @@ Also runnable on its own: `python -m backend.cli serve …` / `python -m backend
 
 from __future__ import annotations
 
+from pathlib import Path
 from typing import Any
 
 import typer
+from fastapi.exceptions import RequestValidationError
 
 from backend.settings import Settings
+from lab.cli_errors import fail
 
 DEMO = {"preset": "ebii", "trials": 4, "steps": 100_000, "period": 5_000, "seed": 0}
 
@@ -32,6 +35,35 @@ def _queue_demo(services: Any) -> None:
     typer.echo(f"queued demo experiment {rec.id} ({name}, 4 trials × 100,000 steps)")
 
 
+def _import_results(services: Any, files: list[Path]) -> None:
+    """Load results files as completed experiments, as `POST /api/experiments/import` does."""
+    from agent.presets import PRESETS
+    from backend.validation import results_document
+    from lab.report import read_document
+
+    for path in files:
+        try:
+            doc = results_document(read_document(path))
+        except (ValueError, RequestValidationError) as exc:
+            fail(f"--import {path}: {_problem(exc)}")
+        preset = doc.controller if doc.controller in PRESETS else None
+        name = f"{doc.controller} ({path.parent.name})"
+        rec, created = services.dispatcher.import_results(
+            doc.spec, doc.rows, name, preset, doc.key, doc.code_version or "imported"
+        )
+        if created:
+            typer.echo(f"imported {path} as experiment {rec.id}")
+
+
+def _problem(exc: Exception) -> str:
+    if isinstance(exc, RequestValidationError):
+        errors = exc.errors()
+        return "; ".join(
+            f"{'.'.join(str(x) for x in e.get('loc', ())[1:])}: {e.get('msg')}" for e in errors
+        )
+    return str(exc)
+
+
 def run_server(
     *,
     host: str | None = None,
@@ -39,6 +71,7 @@ def run_server(
     workers: int | None = None,
     executor: str | None = None,
     demo: bool = False,
+    imports: list[Path] | None = None,
 ) -> None:
     """Serve the API with uvicorn; the app's lifespan starts dispatcher and executor."""
     import uvicorn
@@ -54,6 +87,7 @@ def run_server(
         live = _start_live(settings)
         if demo:
             _queue_demo(services)
+        _import_results(services, imports or [])  # after: the demo only goes into an empty db
         base = f"http://{settings.host}:{settings.port}"
         if FRONTEND.is_dir():  # the built dashboard, mounted at /
             typer.echo(f"dashboard       {base}/")

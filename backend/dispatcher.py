@@ -175,6 +175,19 @@ class Dispatcher:
         """Queue a new experiment; with an idempotency key already used, return that one."""
         return self.call(self._create, spec, name, preset, key, version)
 
+    def import_results(
+        self,
+        spec: ExperimentSpec,
+        rows: list[PeriodRow],
+        name: str,
+        preset: str | None,
+        key: str,
+        version: str,
+    ) -> tuple[ExperimentRecord, bool]:
+        """Store a finished experiment from a results document (never scheduled); with its
+        idempotency key already used, return that one."""
+        return self.call(self._import, spec, rows, name, preset, key, version)
+
     def cancel(self, experiment_id: int) -> ExperimentRecord | None:
         return self.call(self._cancel, experiment_id)
 
@@ -465,6 +478,24 @@ class Dispatcher:
             spec, name=name, preset=preset, code_version=version, idempotency_key=key
         )
         self._maybe_queued = True
+        self._publish_record(rec, kind="created")
+        return rec, True
+
+    def _import(
+        self,
+        spec: ExperimentSpec,
+        rows: list[PeriodRow],
+        name: str,
+        preset: str | None,
+        key: str,
+        version: str,
+    ) -> tuple[ExperimentRecord, bool]:
+        existing = self.store.find_idempotent(key)
+        if existing is not None:
+            return existing, False
+        rec = self.store.import_experiment(
+            spec, rows, name=name, preset=preset, code_version=version, idempotency_key=key
+        )
         self._publish_record(rec, kind="created")
         return rec, True
 

@@ -28,6 +28,7 @@ from sqlalchemy import (
     delete,
     event,
     func,
+    insert,
     select,
     update,
 )
@@ -265,6 +266,67 @@ class Store:
                 )
                 for i in range(spec.trials)
             )
+            return ExperimentRecord.of(row)
+
+    def import_experiment(
+        self,
+        spec: ExperimentSpec,
+        rows: Sequence[PeriodRow],
+        *,
+        name: str,
+        preset: str | None,
+        code_version: str,
+        idempotency_key: str,
+    ) -> ExperimentRecord:
+        """Insert a finished experiment with its trials and every period result in one
+        transaction (`POST /api/experiments/import`): stored as the dispatcher leaves a
+        completed one, so nothing ever schedules it. It never started here: no start time,
+        no heartbeats."""
+        now = utcnow()
+        n = spec.n_periods
+        with self._write() as s:
+            row = Experiment(
+                name=name,
+                preset=preset,
+                spec=json.dumps(spec.model_dump(mode="json"), sort_keys=True),
+                status="completed",
+                progress=1.0,
+                periods_done=spec.trials * n,
+                periods_total=spec.trials * n,
+                trials_total=spec.trials,
+                trials_done=spec.trials,
+                created_at=now,
+                finished_at=now,
+                code_version=code_version,
+                idempotency_key=idempotency_key,
+            )
+            s.add(row)
+            s.flush()
+            s.add_all(
+                Trial(
+                    experiment_id=row.id,
+                    index=i,
+                    seed=trial_seed(spec.seed, i),
+                    status="completed",
+                    attempts=0,
+                    last_period=n - 1,
+                )
+                for i in range(spec.trials)
+            )
+            s.flush()
+            if rows:
+                s.execute(
+                    insert(_table(PeriodResult)),
+                    [
+                        {
+                            "experiment_id": row.id,
+                            "trial_index": r.trial,
+                            "period": r.period,
+                            "values": json.dumps(dict(r.values)),
+                        }
+                        for r in rows
+                    ],
+                )
             return ExperimentRecord.of(row)
 
     def start_experiment(self, experiment_id: int) -> None:

@@ -1,4 +1,5 @@
-"""The `alec` command line: run experiments headless, list presets, benchmark, compare, report.
+"""The `alec` command line: run experiments headless, list presets, benchmark, compare, report,
+import results into the service.
 
 Bad input exits with code 2 and one line on stderr naming the field and the problem.
 """
@@ -19,7 +20,7 @@ from rich.table import Table
 
 from agent.presets import PRESETS, get_preset
 from agent.spec import ControllerSpec
-from lab import cli_stats
+from lab import cli_import, cli_reproduce, cli_stats
 from lab.cli_errors import fail, validation_message
 from lab.results import document, run_experiment
 from lab.runner import pack_arrays, unpack_arrays
@@ -286,6 +287,8 @@ def bench(
 
 
 cli_stats.register(app)
+cli_import.register(app)
+cli_reproduce.register(app)
 
 
 def _register_optional() -> None:

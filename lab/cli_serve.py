@@ -8,9 +8,12 @@ from __future__ import annotations
 
 import importlib
 from enum import StrEnum
+from pathlib import Path
 from typing import Annotated
 
 import typer
+
+from lab.cli_errors import fail
 
 
 class ExecutorKind(StrEnum):
@@ -25,6 +28,19 @@ class RoleName(StrEnum):
 
 def _backend_cli():  # type: ignore[no-untyped-def]
     return importlib.import_module("backend.cli")
+
+
+def _result_files(paths: list[Path]) -> list[Path]:
+    """Files as given; directories expanded to their *.json.gz in name order."""
+    files: list[Path] = []
+    for path in paths:
+        if path.is_dir():
+            files += sorted(path.glob("*.json.gz"))
+        elif path.is_file():
+            files.append(path)
+        else:
+            fail(f"--import: no such file or directory {path}")
+    return files
 
 
 def register(app: typer.Typer) -> None:
@@ -49,6 +65,14 @@ def register(app: typer.Typer) -> None:
         demo: Annotated[
             bool, typer.Option(help="Queue a small demo experiment if the database has none.")
         ] = False,
+        import_results: Annotated[
+            list[Path] | None,
+            typer.Option(
+                "--import",
+                help="Results files, or directories of *.json.gz, to load as completed "
+                "experiments at start (skipped if already imported).",
+            ),
+        ] = None,
     ) -> None:
         """Start the API, the dispatcher and the executor (one command, one machine)."""
         _backend_cli().run_server(
@@ -57,6 +81,7 @@ def register(app: typer.Typer) -> None:
             workers=workers,
             executor=executor.value if executor else None,
             demo=demo,
+            imports=_result_files(import_results or []),
         )
 
     token_app = typer.Typer(help="API tokens.", no_args_is_help=True)

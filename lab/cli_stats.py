@@ -180,13 +180,33 @@ def compare(
 
 def report(
     results: Annotated[list[Path], typer.Argument(help="Results files (`alec run --out`).")],
-    out: Annotated[Path, typer.Option("--out", help="Directory for report.md and figures/.")],
+    out: Annotated[Path, typer.Option("--out", help="Directory for the report and figures.")],
+    name: Annotated[str, typer.Option(help="File name of the Markdown report.")] = "report.md",
+    figures: Annotated[str, typer.Option(help="Figures directory, relative to --out.")] = "figures",
+    title: Annotated[str, typer.Option(help="The report's heading.")] = "ALEC Lab report",
+    notes: Annotated[
+        Path | None, typer.Option(help="Markdown file appended as the Discussion.")
+    ] = None,
+    permutations: Annotated[
+        int, typer.Option(help="RANOVA permutations (paper: 100,000).")
+    ] = 100_000,
+    seed: Annotated[int, typer.Option(help="Seed of the RANOVA permutations.")] = 0,
 ) -> None:
-    """Write a Markdown report (tables beside the paper's) and PNG learning curves."""
-    from lab.report import write_report
+    """Write a Markdown report: tables beside the paper's, RANOVA verdicts, the paper's claims
+    judged, PNG learning curves."""
+    from lab.report import ReportOptions, write_report
 
+    if permutations < 1:
+        fail("--permutations: must be at least 1")
+    if "/" in name or not name.endswith(".md"):
+        fail(f"--name: expected a file name ending in .md, got {name!r}")
     try:
-        path = write_report(results, out)
+        text = notes.read_text(encoding="utf-8") if notes is not None else None
+    except OSError as exc:
+        fail(f"--notes: cannot read {notes} ({exc.strerror or exc})")
+    options = ReportOptions(name, figures, title, text, permutations, seed)
+    try:
+        path = write_report(results, out, options)
     except ValueError as exc:
         fail(str(exc))
     except OSError as exc:

@@ -8,6 +8,7 @@ with 95 % CI bands, several controllers overlaid, like the paper's Figures 6–1
 
 from __future__ import annotations
 
+import gzip
 import json
 import math
 import zlib
@@ -19,6 +20,7 @@ from typing import TYPE_CHECKING, Any, Final
 
 import numpy as np
 
+from lab.claims import Curves, claims_markdown, comparisons_markdown
 from lab.paper import FIGURES, REFERENCE, TABLES, PaperRow, PaperTable, Text, Value
 from lab.spec import INDICATORS
 from lab.stats import FloatArray, curve_stats, summary
@@ -111,6 +113,8 @@ class Results:
     """Indicator → trials × periods, in `INDICATORS` order; reinforcement may be absent."""
     steps: int | None = None
     seed: int | None = None
+    end_states: Mapping[str, int] | None = None
+    """How many trials ended moving / bumping / stationary (spec §11.2), if the file says."""
 
     @property
     def trials(self) -> int:
@@ -145,16 +149,24 @@ def _number(value: object, path: Path, where: str) -> float:
     return float(value)
 
 
-def load_results(path: str | Path) -> Results:
-    """Read and validate one results file written by `alec run --out`.
+def read_document(path: str | Path) -> dict[str, Any]:
+    """The JSON object of a results file: `.json`, or gzip-compressed `.json.gz` (any `.gz`).
 
-    Raises ResultsFormatError (a ValueError) naming the file and the missing or bad key.
+    Raises ResultsFormatError naming the file when it cannot be read or is not a JSON object.
     """
     path = Path(path)
     try:
-        text = path.read_text(encoding="utf-8")
-    except OSError as exc:
+        if path.suffix == ".gz":
+            with gzip.open(path, "rt", encoding="utf-8") as f:
+                text = f.read()
+        else:
+            text = path.read_text(encoding="utf-8")
+    except OSError as exc:  # gzip.BadGzipFile is an OSError
         raise ResultsFormatError(f"{path}: cannot read ({exc.strerror or exc})") from exc
+    except (EOFError, zlib.error) as exc:
+        raise ResultsFormatError(f"{path}: cannot read (corrupt gzip data: {exc})") from exc
+    except UnicodeDecodeError as exc:
+        raise ResultsFormatError(f"{path}: not UTF-8 text ({exc.reason})") from exc
     try:
         doc = json.loads(text)
     except json.JSONDecodeError as exc:
@@ -163,7 +175,16 @@ def load_results(path: str | Path) -> Results:
         ) from exc
     if not isinstance(doc, dict):
         raise ResultsFormatError(f"{path}: the top level must be a JSON object")
+    return doc
 
+
+def load_results(path: str | Path) -> Results:
+    """Read and validate one results file written by `alec run --out` (`.json` or `.json.gz`).
+
+    Raises ResultsFormatError (a ValueError) naming the file and the missing or bad key.
+    """
+    path = Path(path)
+    doc = read_document(path)
     controller = _field(doc, "controller", str, path, "")
     period = _field(doc, "period", int, path, "")
     summary_periods = _field(doc, "summary_periods", int, path, "")
@@ -208,6 +229,12 @@ def load_results(path: str | Path) -> Results:
         curves[name] = matrix
 
     steps, seed = doc.get("steps"), doc.get("seed")
+    ends = doc.get("end_states")
+    end_states = (
+        MappingProxyType({str(k): v for k, v in ends.items()})
+        if isinstance(ends, dict) and all(type(v) is int for v in ends.values())
+        else None
+    )
     return Results(
         path=path,
         controller=controller,
@@ -216,6 +243,7 @@ def load_results(path: str | Path) -> Results:
         curves=MappingProxyType(curves),
         steps=steps if isinstance(steps, int) and not isinstance(steps, bool) else None,
         seed=seed if isinstance(seed, int) and not isinstance(seed, bool) else None,
+        end_states=end_states,
     )
 
 
@@ -433,21 +461,75 @@ def figure_sets(runs: Sequence[Results]) -> list[tuple[str, str, list[int]]]:
 # --- the report -----------------------------------------------------------------------------
 
 
-def write_report(results_paths: Sequence[str | Path], out_dir: str | Path) -> Path:
-    """Write ``out_dir/report.md`` and ``out_dir/figures/*.png`` for the given results files.
+def end_states_markdown(runs: Sequence[Results], labels: Sequence[str]) -> list[str]:
+    """How Table 4's trigger ablations ended, as the paper counts them ("8 bumping")."""
+    rows = [i for i, r in enumerate(runs) if r.controller.startswith("ebii-switch-no")]
+    if not rows:
+        return []
+    lines = [
+        "### Table 4, end states",
+        "",
+        'Table 4\'s text cells ("8 bumping", "15 moving") count trials by how they ended '
+        "(spec §11.2): moving, bumping (pushing against a wall) or stationary, judged on the "
+        "last period.",
+        "",
+        *_md_header(["Controller", "Trials", "Moving", "Bumping", "Stationary"]),
+    ]
+    for i in rows:
+        ends = runs[i].end_states
+        counts = [str(ends.get(k, 0)) if ends else "n/a" for k in END_STATES]
+        lines.append(_md_row([labels[i], str(runs[i].trials), *counts]))
+    return [*lines, ""]
 
-    Returns the path of report.md. Raises ResultsFormatError naming a bad file.
+
+END_STATES: Final = ("moving", "bumping", "stationary")
+
+
+@dataclass(frozen=True)
+class ReportOptions:
+    """How `write_report` names and fills its output."""
+
+    name: str = "report.md"
+    """The Markdown file's name inside the output directory."""
+    figures: str = "figures"
+    """The figures' sub-directory, relative to the Markdown file."""
+    title: str = "ALEC Lab report"
+    notes: str | None = None
+    """Markdown appended as the report's Discussion (hand-written; e.g. where we differ)."""
+    permutations: int = 100_000
+    """RANOVA permutations for the paper's comparisons ([PAPER §5.3]: 100,000)."""
+    seed: int = 0
+    """Seed of the RANOVA permutations."""
+
+
+def _curves_by_controller(runs: Sequence[Results]) -> dict[str, Curves]:
+    """The first run of each controller, as the claim checks take it."""
+    out: dict[str, Curves] = {}
+    for r in runs:
+        out.setdefault(r.controller, Curves(r.curves, r.summary_periods, r.end_states))
+    return out
+
+
+def write_report(
+    results_paths: Sequence[str | Path], out_dir: str | Path, options: ReportOptions | None = None
+) -> Path:
+    """Write ``out_dir/<name>`` and ``out_dir/<figures>/*.png`` for the given results files:
+    the runs, the paper's tables with ours beside them, the paper's RANOVA comparisons and
+    qualitative claims judged on our runs, the figures, and the notes.
+
+    Returns the path of the Markdown file. Raises ResultsFormatError naming a bad file.
     """
+    opts = options or ReportOptions()
     if not results_paths:
         raise ValueError("results_paths: no results files given")
     runs = [load_results(p) for p in results_paths]
     labels = run_labels(runs)
     out = Path(out_dir)
-    figures_dir = out / "figures"
+    figures_dir = out / opts.figures
     figures_dir.mkdir(parents=True, exist_ok=True)
 
     lines = [
-        "# ALEC Lab report",
+        f"# {opts.title}",
         "",
         "Table cells: mean ± 95 % CI half-width across trials (1.96 · s/√n, [PAPER fn 5]) of each "
         "trial's mean over its last summary periods. Paper values: Gadanho (2003), Tables 3–5 "
@@ -462,13 +544,12 @@ def write_report(results_paths: Sequence[str | Path], out_dir: str | Path) -> Pa
     ]
     for table in TABLES:
         lines += paper_table_markdown(table, runs, labels)
+    lines += end_states_markdown(runs, labels)
     lines += other_table_markdown(runs, labels)
-    if any(r.controller.startswith("ebii-switch-no") for r in runs):
-        lines += [
-            'Table 4\'s text cells ("8 bumping", "15 moving") count trials by their end state; '
-            "our cells there are mean ± CI, as results files carry no end states.",
-            "",
-        ]
+
+    by_controller = _curves_by_controller(runs)
+    lines += comparisons_markdown(by_controller, opts.permutations, opts.seed)
+    lines += claims_markdown(by_controller)[0]
 
     lines += ["## Figures", ""]
     for stem, title, members in figure_sets(runs):
@@ -477,8 +558,10 @@ def write_report(results_paths: Sequence[str | Path], out_dir: str | Path) -> Pa
             subset, [labels[i] for i in members], title, figures_dir / f"{stem}.png"
         )
         if written is not None:
-            lines += [f"### {title}", "", f"![{title}](figures/{written.name})", ""]
+            lines += [f"### {title}", "", f"![{title}]({opts.figures}/{written.name})", ""]
+    if opts.notes:
+        lines += ["## Discussion", "", opts.notes.strip(), ""]
 
-    report = out / "report.md"
+    report = out / opts.name
     report.write_text("\n".join(lines), encoding="utf-8")
     return report

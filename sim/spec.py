@@ -11,6 +11,7 @@ heading vector (cos α, −sin α), so α grows when the robot turns left (spec 
 from __future__ import annotations
 
 import math
+from pathlib import Path
 from typing import Annotated, Self
 
 from pydantic import BaseModel, ConfigDict, Field, model_validator
@@ -280,7 +281,18 @@ def michel_world() -> WorldSpec:
     )
 
 
-WORLD_PRESETS = {"default": default_world, "michel": michel_world}
+GADANHO2003_FILE = Path(__file__).with_name("gadanho2003.json")
+"""The frozen reproduction world, as data: later changes to the defaults above cannot reach it."""
+
+
+def gadanho2003_world() -> WorldSpec:
+    """The world of the reproduction (docs/calibration.md, docs/reproduction.md): the default
+    arena with the parameters calibrated in docs/calibration.md, frozen on 2026-12-12.
+    `tests/sim/test_world_presets.py` fails if the file or its meaning changes."""
+    return WorldSpec.model_validate_json(GADANHO2003_FILE.read_text(encoding="utf-8"))
+
+
+WORLD_PRESETS = {"default": default_world, "michel": michel_world, "gadanho2003": gadanho2003_world}
 
 
 def world_preset(name: str) -> WorldSpec:

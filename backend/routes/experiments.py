@@ -1,16 +1,18 @@
-"""/api/experiments: submit, list, inspect, curves, summaries, trials, rules, cancel, delete."""
+"""/api/experiments: submit, import, list, inspect, curves, summaries, trials, rules, cancel,
+delete."""
 
 from __future__ import annotations
 
 import asyncio
 from collections.abc import AsyncIterator
-from typing import Annotated
+from typing import Annotated, Any
 
 import anyio
-from fastapi import APIRouter, Header, HTTPException, Path, Query, Request, Response, status
+from fastapi import APIRouter, Body, Header, HTTPException, Path, Query, Request, Response, status
 from fastapi.sse import EventSourceResponse, ServerSentEvent
 from pydantic import ValidationError
 
+from agent.presets import PRESETS
 from backend import analysis
 from backend.deps import (
     AdminToken,
@@ -42,7 +44,7 @@ from backend.schemas import (
 )
 from backend.services import code_version
 from backend.store import TERMINAL, ExperimentRecord, Store
-from backend.validation import build_spec
+from backend.validation import build_spec, results_document
 
 router = APIRouter(prefix="/api/experiments", tags=["experiments"])
 
@@ -92,6 +94,91 @@ def create_experiment(
                 status.HTTP_409_CONFLICT,
                 f"Idempotency-Key already used for experiment {rec.id} with a different request",
             )
+        response.status_code = status.HTTP_200_OK
+    return public(rec, dispatcher)
+
+
+_IMPORT_EXAMPLE: dict[str, Any] = {  # (OpenAPI drops nulls from examples)
+    "controller": "ebii",
+    "seed": 0,
+    "steps": 2000,
+    "period": 1000,
+    "summary_periods": 1,
+    "spec": {"controller": {"name": "ebii"}, "trials": 1, "steps": 2000, "period": 1000, "seed": 0},
+    "trials": [
+        {
+            "index": 0,
+            "seed": 4334430513956379144,
+            "periods": [
+                {
+                    "period": p,
+                    "reinforcement": 0.1,
+                    "energy": 0.5,
+                    "distance": 1.2,
+                    "distance_mm": 240.0,
+                    "collisions": 3.0,
+                }
+                for p in range(2)
+            ],
+        }
+    ],
+}
+
+
+@router.post(
+    "/import",
+    status_code=status.HTTP_201_CREATED,
+    response_model=ExperimentPublic,
+    responses={
+        200: {
+            "model": ExperimentPublic,
+            "description": "This document was imported already: that experiment is returned "
+            "unchanged.",
+        },
+        201: {"description": "Stored a new, completed experiment."},
+        **R401,
+        **R403,
+        **R422,
+    },
+)
+def import_experiment(
+    _token: SubmitToken,
+    dispatcher: DispatcherDep,
+    response: Response,
+    document: Annotated[
+        dict[str, Any],
+        Body(
+            description="A results document as `alec run --out` writes it (`controller`, "
+            "`spec`, `trials` with their `periods`, …).",
+            examples=[_IMPORT_EXAMPLE],
+        ),
+    ],
+    name: Annotated[
+        str | None,
+        Query(
+            min_length=1,
+            max_length=200,
+            description="A label (default: '<controller> (imported)').",
+        ),
+    ] = None,
+) -> ExperimentPublic:
+    """Store the results of a finished run (`alec run --out`, or `alec import FILE`) as a
+    completed experiment: every view, curve, summary and comparison then works on it as on one
+    run here. Nothing is scheduled. The `spec` must validate, the trials must be exactly
+    0…trials−1 with their derived seeds and every period with finite indicators; a bad
+    document is a 422 naming the field and stores nothing. Importing the same document again
+    answers 200 with the experiment it made."""
+    doc = results_document(document)
+    preset = doc.controller if doc.controller in PRESETS else None
+    rec, created = dispatcher.import_results(
+        doc.spec,
+        doc.rows,
+        name or f"{doc.controller} (imported)",
+        preset,
+        doc.key,
+        doc.code_version or "imported",
+    )
+    if not created:
         response.status_code = status.HTTP_200_OK
     return public(rec, dispatcher)
 

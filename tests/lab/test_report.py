@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import gzip
 import json
 import re
 from pathlib import Path
@@ -205,6 +206,35 @@ def test_load_results_malformed_and_missing(tmp_path: Path) -> None:
         load_results(bad)
     with pytest.raises(ResultsFormatError, match=re.escape(f"{tmp_path / 'no.json'}: cannot read")):
         load_results(tmp_path / "no.json")
+
+
+def test_load_results_reads_gzip_compressed_files(tmp_path: Path) -> None:
+    """The committed compact results (`results/…/*.json.gz`) load like the plain files."""
+    doc = results_doc("ebii", trials=3, periods=4)
+    packed = tmp_path / "r.json.gz"
+    packed.write_bytes(gzip.compress(json.dumps(doc).encode()))
+    run = load_results(packed)
+    plain = load_results(write(tmp_path / "r.json", doc))
+    assert (run.controller, run.trials, run.periods) == ("ebii", 3, 4)
+    for name, curve in plain.curves.items():
+        assert np.array_equal(run.curves[name], curve), name
+
+
+@pytest.mark.parametrize(
+    ("data", "message"),
+    [
+        (b"{}", "cannot read (Not a gzipped file"),
+        (gzip.compress(b'{"controller": "ebii"}' * 50)[:30], "cannot read (corrupt gzip data"),
+        (gzip.compress(b"\xff\xfe"), "not UTF-8 text"),
+        (gzip.compress(b"[1, 2]"), "the top level must be a JSON object"),
+    ],
+    ids=["not-gzip", "truncated", "not-utf8", "not-an-object"],
+)
+def test_load_results_names_a_bad_gzip_file(tmp_path: Path, data: bytes, message: str) -> None:
+    path = tmp_path / "bad.json.gz"
+    path.write_bytes(data)
+    with pytest.raises(ResultsFormatError, match=re.escape(f"{path}: {message}")):
+        load_results(path)
 
 
 # --- the report -----------------------------------------------------------------------------

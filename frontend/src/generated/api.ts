@@ -27,6 +27,31 @@ export interface paths {
         patch?: never;
         trace?: never;
     };
+    "/api/experiments/import": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        get?: never;
+        put?: never;
+        /**
+         * Import Experiment
+         * @description Store the results of a finished run (`alec run --out`, or `alec import FILE`) as a
+         *     completed experiment: every view, curve, summary and comparison then works on it as on one
+         *     run here. Nothing is scheduled. The `spec` must validate, the trials must be exactly
+         *     0…trials−1 with their derived seeds and every period with finite indicators; a bad
+         *     document is a 422 naming the field and stores nothing. Importing the same document again
+         *     answers 200 with the experiment it made.
+         */
+        post: operations["import_experiment_api_experiments_import_post"];
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
     "/api/experiments/{experiment_id}": {
         parameters: {
             query?: never;
@@ -2497,6 +2522,71 @@ export interface operations {
             };
             /** @description Conflicts with the resource's state. */
             409: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description Invalid input; names the field. */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ValidationProblem"];
+                };
+            };
+        };
+    };
+    import_experiment_api_experiments_import_post: {
+        parameters: {
+            query?: {
+                /** @description A label (default: '<controller> (imported)'). */
+                name?: string | null;
+            };
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        requestBody: {
+            content: {
+                "application/json": {
+                    [key: string]: unknown;
+                };
+            };
+        };
+        responses: {
+            /** @description This document was imported already: that experiment is returned unchanged. */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ExperimentPublic"];
+                };
+            };
+            /** @description Stored a new, completed experiment. */
+            201: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ExperimentPublic"];
+                };
+            };
+            /** @description Missing or invalid API token. */
+            401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description The token's role does not allow this. */
+            403: {
                 headers: {
                     [name: string]: unknown;
                 };

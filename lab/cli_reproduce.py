@@ -1,0 +1,66 @@
+"""`alec reproduce`: run every controller of the paper's tables in the `gadanho2003` world."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+from typing import Annotated
+
+import typer
+from pydantic import ValidationError
+
+from agent.presets import PRESETS
+from lab.cli_errors import fail, validation_message
+from lab.reproduce import Plan, ReproductionError, paper_controllers, reproduce
+
+
+def _controllers(only: str | None) -> tuple[str, ...]:
+    if only is None:
+        return tuple(paper_controllers())
+    names = tuple(n.strip() for n in only.split(",") if n.strip())
+    unknown = [n for n in names if n not in PRESETS]
+    if not names or unknown:
+        fail(f"--only: unknown preset(s) {', '.join(unknown) or '(none given)'}")
+    return names
+
+
+def reproduce_cmd(
+    out: Annotated[Path, typer.Option("--out", help="Directory for the results files.")] = Path(
+        "results/gadanho2003"
+    ),
+    trials: Annotated[int, typer.Option(help="Trials per controller (paper: 100).")] = 100,
+    steps: Annotated[int, typer.Option(help="Steps per trial (paper: 3,000,000).")] = 3_000_000,
+    period: Annotated[int, typer.Option(help="Steps per period (paper: 50,000).")] = 50_000,
+    seed: Annotated[int, typer.Option(help="Root seed of every controller's trials.")] = 2003,
+    chunk: Annotated[int, typer.Option(help="Trials per resumable unit of work.")] = 20,
+    jobs: Annotated[int, typer.Option(help="Worker processes.")] = 2,
+    only: Annotated[
+        str | None, typer.Option(help="Comma-separated presets (default: Tables 3–5).")
+    ] = None,
+    list_only: Annotated[
+        bool, typer.Option("--list", help="Print the results files' paths; run nothing.")
+    ] = False,
+) -> None:
+    """Run what is missing of the paper's Tables 3–5 (resumable: finished work is skipped)."""
+    if chunk < 1:
+        fail("--chunk: must be at least 1")
+    if jobs < 1:
+        fail("--jobs: must be at least 1")
+    plan = Plan(out, _controllers(only), trials, steps, period, seed, chunk)
+    try:
+        plan.experiment(plan.controllers[0])  # validates trials/steps/period once, up front
+        if list_only:
+            for controller in plan.controllers:
+                print(plan.final_path(controller))
+            return
+        paths = reproduce(plan, jobs, echo=lambda line: print(line, file=sys.stderr, flush=True))
+    except ValidationError as exc:
+        fail(validation_message(exc))
+    except ReproductionError as exc:
+        fail(str(exc))
+    for path in paths:
+        print(path)
+
+
+def register(app: typer.Typer) -> None:
+    app.command("reproduce")(reproduce_cmd)

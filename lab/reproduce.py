@@ -1,0 +1,207 @@
+"""`alec reproduce`: every controller of the paper's Tables 3–5 in the frozen `gadanho2003`
+world, resumable, in parallel processes, one compact results file per controller.
+
+Layout under the output directory:
+
+    <controller>.json.gz          the finished results document (`alec run --out` format, gzip)
+    parts/<controller>/<lo>-<hi>.json.gz
+                                  trials lo..hi-1, written as each chunk finishes
+
+A chunk or controller whose file exists with the same experiment spec is skipped, so an
+interrupted run continues where it stopped; a file made with another spec is an error, never
+silently mixed in. Trial i's results depend on (seed, i) only (lab/spec.py::trial_seed), so the
+chunking and the number of processes do not change a single number.
+"""
+
+from __future__ import annotations
+
+import gzip
+import json
+import os
+import time
+from collections.abc import Callable, Iterator, Mapping, Sequence
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from dataclasses import dataclass
+from multiprocessing import get_context
+from pathlib import Path
+from typing import Any, Final
+
+from agent.presets import get_preset
+from lab.paper import TABLES
+from lab.results import TrialLog, document, run_experiment
+from lab.spec import ExperimentSpec
+from sim.spec import world_preset
+
+REPRODUCTION_WORLD: Final = "gadanho2003"
+"""The frozen world every reproduction run uses (docs/calibration.md)."""
+RESULTS_SUFFIX: Final = ".json.gz"
+
+
+class ReproductionError(ValueError):
+    """Existing output that does not belong to the requested reproduction."""
+
+
+def paper_controllers() -> list[str]:
+    """The presets of every row of Tables 3, 4 and 5, in the paper's order, each once."""
+    names: list[str] = []
+    for table in TABLES:
+        names += [row.preset for row in table.rows if row.preset not in names]
+    return names
+
+
+@dataclass(frozen=True)
+class Plan:
+    """What to reproduce: the protocol (paper's by default) and where the files go."""
+
+    out: Path
+    controllers: tuple[str, ...]
+    trials: int = 100
+    steps: int = 3_000_000
+    period: int = 50_000
+    seed: int = 2003
+    chunk: int = 20
+
+    def experiment(self, controller: str) -> ExperimentSpec:
+        return ExperimentSpec(
+            controller=get_preset(controller),
+            world=world_preset(REPRODUCTION_WORLD),
+            trials=self.trials,
+            steps=self.steps,
+            period=self.period,
+            seed=self.seed,
+        )
+
+    def chunks(self) -> Iterator[tuple[int, int]]:
+        for lo in range(0, self.trials, self.chunk):
+            yield lo, min(lo + self.chunk, self.trials)
+
+    def final_path(self, controller: str) -> Path:
+        return self.out / f"{controller}{RESULTS_SUFFIX}"
+
+    def part_path(self, controller: str, lo: int, hi: int) -> Path:
+        return self.out / "parts" / controller / f"{lo}-{hi}{RESULTS_SUFFIX}"
+
+
+# --- files ---------------------------------------------------------------------------------------
+
+
+def write_doc(path: Path, doc: Mapping[str, Any]) -> None:
+    """Write gzip JSON atomically: a crash leaves the old file or none, never half a file."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(path.name + ".tmp")
+    # mtime=0: the same results give the same bytes, so re-runs leave git clean.
+    with open(tmp, "wb") as raw, gzip.GzipFile(fileobj=raw, mode="wb", mtime=0) as gz:
+        gz.write(json.dumps(doc, allow_nan=False, separators=(",", ":")).encode())
+    os.replace(tmp, path)
+
+
+def read_doc(path: Path) -> dict[str, Any]:
+    with gzip.open(path, "rt", encoding="utf-8") as f:
+        doc: dict[str, Any] = json.load(f)
+    return doc
+
+
+def _done(path: Path, exp: ExperimentSpec) -> bool:
+    """True if `path` holds results of `exp`; ReproductionError if it holds another spec's."""
+    if not path.exists():
+        return False
+    try:
+        doc = read_doc(path)
+    except (OSError, EOFError, ValueError) as exc:  # EOFError: a truncated gzip stream
+        raise ReproductionError(f"{path}: unreadable ({exc}); remove it to re-run") from exc
+    if doc.get("spec") != exp.model_dump(mode="json"):
+        raise ReproductionError(
+            f"{path}: made with a different experiment spec; remove it or choose another --out"
+        )
+    return True
+
+
+# --- running -------------------------------------------------------------------------------------
+
+
+def run_chunk(plan: Plan, controller: str, lo: int, hi: int) -> tuple[str, int, int, float]:
+    """Run trials lo..hi-1 of one controller and write their part file (in a worker process)."""
+    exp = plan.experiment(controller)
+    started = time.process_time()
+    logs, _, sps = run_experiment(exp, indices=list(range(lo, hi)), batch_size=hi - lo)
+    write_doc(plan.part_path(controller, lo, hi), document(exp, logs, sps, controller))
+    return controller, lo, hi, time.process_time() - started
+
+
+def _logs(doc: Mapping[str, Any]) -> list[TrialLog]:
+    logs = []
+    for row in doc["trials"]:
+        periods = [{k: v for k, v in p.items() if k != "period"} for p in row["periods"]]
+        log = TrialLog(row["index"], periods, row["triggers"])
+        logs.append(log)
+    return logs
+
+
+def merge(plan: Plan, controller: str) -> Path:
+    """Join a controller's part files into its results file (rule counts carried over)."""
+    exp = plan.experiment(controller)
+    parts = [read_doc(plan.part_path(controller, lo, hi)) for lo, hi in plan.chunks()]
+    logs = [log for part in parts for log in _logs(part)]
+    steps = sum(exp.steps * len(p["trials"]) for p in parts)
+    seconds = sum(exp.steps * len(p["trials"]) / p["trial_steps_per_s"] for p in parts)
+    doc = document(exp, logs, steps / seconds, controller)
+    rules = {r["index"]: r["rules"] for p in parts for r in p["trials"] if "rules" in r}
+    for row in doc["trials"]:
+        if row["index"] in rules:
+            row["rules"] = rules[row["index"]]
+    path = plan.final_path(controller)
+    write_doc(path, doc)
+    return path
+
+
+def pending(plan: Plan) -> list[tuple[str, int, int]]:
+    """The chunks still to run, controllers in order. Raises ReproductionError on foreign files."""
+    todo = []
+    for controller in plan.controllers:
+        exp = plan.experiment(controller)
+        if _done(plan.final_path(controller), exp):
+            continue
+        todo += [
+            (controller, lo, hi)
+            for lo, hi in plan.chunks()
+            if not _done(plan.part_path(controller, lo, hi), exp)
+        ]
+    return todo
+
+
+def reproduce(plan: Plan, jobs: int = 1, echo: Callable[[str], None] = print) -> list[Path]:
+    """Run what is missing with `jobs` processes; merge each controller as it completes.
+
+    Returns the results files of all the plan's controllers."""
+    todo = pending(plan)
+    for controller in plan.controllers:  # parts all done but never merged (a crash in between)
+        if not plan.final_path(controller).exists() and not any(t[0] == controller for t in todo):
+            merge(plan, controller)
+    echo(f"{len(todo)} chunk(s) to run of {len(plan.controllers)} controller(s)")
+    remaining = {c: sum(1 for t in todo if t[0] == c) for c in plan.controllers}
+    _run_all(plan, todo, jobs, remaining, echo)
+    return [plan.final_path(c) for c in plan.controllers]
+
+
+def _run_all(
+    plan: Plan,
+    todo: Sequence[tuple[str, int, int]],
+    jobs: int,
+    remaining: dict[str, int],
+    echo: Callable[[str], None],
+) -> None:
+    if not todo:
+        return
+    # spawn: torch and numba's threads do not survive fork cleanly.
+    with ProcessPoolExecutor(max_workers=jobs, mp_context=get_context("spawn")) as pool:
+        running: set[Future[tuple[str, int, int, float]]] = {
+            pool.submit(run_chunk, plan, *item) for item in todo
+        }
+        while running:
+            finished, running = wait(running, return_when=FIRST_COMPLETED)
+            for fut in finished:
+                controller, lo, hi, cpu = fut.result()
+                remaining[controller] -= 1
+                echo(f"{controller}: trials {lo}-{hi - 1} done ({cpu:.0f} s CPU)")
+                if remaining[controller] == 0:
+                    echo(f"{controller}: {merge(plan, controller)}")

@@ -1,0 +1,117 @@
+"""`alec reproduce`: chunked, parallel, resumable — and the same numbers however it is cut."""
+
+from __future__ import annotations
+
+import gzip
+import json
+from pathlib import Path
+from typing import Any
+
+import pytest
+from typer.testing import CliRunner
+
+from lab.cli import app
+from lab.reproduce import Plan, ReproductionError, paper_controllers, read_doc, reproduce
+from lab.results import document, run_experiment
+
+CONTROLLERS = ("random", "alec-ii")
+
+
+def plan(out: Path, **kw: Any) -> Plan:
+    fields: dict[str, Any] = {"trials": 4, "steps": 2000, "period": 500, "seed": 9, "chunk": 2}
+    fields.update(kw)
+    return Plan(out, CONTROLLERS, **fields)
+
+
+def trials_of(doc: dict[str, Any]) -> list[dict[str, Any]]:
+    return doc["trials"]
+
+
+def test_paper_controllers_cover_tables_3_to_5_once() -> None:
+    names = paper_controllers()
+    assert len(names) == len(set(names)) == 20
+    assert names[:3] == ["ebii", "eb", "random"]
+    assert {"alec-i", "alec-ii", "alec-iii", "lec", "ebii-no-activity"} <= set(names)
+
+
+def test_chunked_parallel_run_equals_one_batch(tmp_path: Path) -> None:
+    p = plan(tmp_path)
+    lines: list[str] = []
+    paths = reproduce(p, jobs=2, echo=lines.append)
+    assert lines[0] == "4 chunk(s) to run of 2 controller(s)"
+    assert [x.name for x in paths] == ["random.json.gz", "alec-ii.json.gz"]
+    for name, path in zip(CONTROLLERS, paths, strict=True):
+        exp = p.experiment(name)
+        logs, _, sps = run_experiment(exp)  # all four trials in one batch, in this process
+        whole = document(exp, logs, sps, name)
+        merged = read_doc(path)
+        assert merged["spec"]["world"]["name"] == "gadanho2003"
+        assert trials_of(merged) == trials_of(whole)
+        assert merged["summary"] == whole["summary"]
+        assert merged["end_states"] == whole["end_states"]
+
+
+def test_resume_runs_only_what_is_missing(tmp_path: Path) -> None:
+    p = plan(tmp_path)
+    reproduce(p, jobs=1, echo=lambda _: None)
+    before = read_doc(p.final_path("alec-ii"))
+    p.final_path("alec-ii").unlink()
+    p.part_path("alec-ii", 2, 4).unlink()
+    lines: list[str] = []
+    reproduce(p, jobs=1, echo=lines.append)
+    assert lines[0] == "1 chunk(s) to run of 2 controller(s)"
+    assert lines[1].startswith("alec-ii: trials 2-3 done")
+    after = read_doc(p.final_path("alec-ii"))
+    assert after.pop("trial_steps_per_s") > 0 and before.pop("trial_steps_per_s") > 0
+    assert after == before
+
+    lines.clear()
+    p.final_path("random").unlink()  # parts complete, merge lost: merged again, nothing run
+    reproduce(p, jobs=1, echo=lines.append)
+    assert lines == ["0 chunk(s) to run of 2 controller(s)"]
+    assert p.final_path("random").exists()
+
+
+def test_results_of_another_spec_are_refused_not_mixed(tmp_path: Path) -> None:
+    reproduce(plan(tmp_path), jobs=1, echo=lambda _: None)
+    stored = plan(tmp_path).final_path("random").read_bytes()
+    with pytest.raises(ReproductionError, match=r"random\.json\.gz: made with a different"):
+        reproduce(plan(tmp_path, steps=3000), jobs=1, echo=lambda _: None)
+    assert plan(tmp_path).final_path("random").read_bytes() == stored
+
+
+def test_a_truncated_file_is_reported(tmp_path: Path) -> None:
+    p = plan(tmp_path)
+    path = p.final_path("random")
+    path.write_bytes(gzip.compress(b'{"spec": ')[:-4])
+    with pytest.raises(ReproductionError, match="unreadable"):
+        reproduce(p, jobs=1, echo=lambda _: None)
+
+
+runner = CliRunner()
+
+
+def test_cli_reproduce_writes_and_lists_the_files(tmp_path: Path) -> None:
+    args = ["reproduce", "--out", str(tmp_path), "--only", "random", "--trials", "2"]
+    res = runner.invoke(app, [*args, "--steps", "1000", "--period", "500", "--jobs", "1"])
+    assert res.exit_code == 0, res.output
+    assert res.stdout.strip() == str(tmp_path / "random.json.gz")
+    doc = json.loads(gzip.decompress((tmp_path / "random.json.gz").read_bytes()))
+    assert len(doc["trials"]) == 2 and doc["seed"] == 2003
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["--only", "ebii,nosuch"], "--only: unknown preset(s) nosuch"),
+        (["--trials", "0"], "trials: Input should be greater than or equal to 1"),
+        (["--steps", "1000", "--period", "300"], "period: must divide steps"),
+        (["--jobs", "0"], "--jobs: must be at least 1"),
+    ],
+)
+def test_cli_reproduce_bad_input_exits_2(tmp_path: Path, args: list[str], message: str) -> None:
+    res = runner.invoke(app, ["reproduce", "--out", str(tmp_path), *args])
+    assert res.exit_code == 2
+    assert message in res.stderr
+    assert len(res.stderr.strip().splitlines()) == 1
+    assert not any(tmp_path.iterdir())
