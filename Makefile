@@ -25,8 +25,9 @@ setup-frontend:
 setup-system:
 	@bash scripts/setup-system.sh
 
+# The demo experiment, plus the committed reproduction results (if any) as finished experiments.
 run: setup
-	.venv/bin/alec serve --demo
+	.venv/bin/alec serve --demo $(foreach d,$(wildcard results/gadanho2003-*),--import $(d))
 
 lint:
 	.venv/bin/ruff check .

@@ -23,7 +23,7 @@ from typing import Final, Literal
 
 import numpy as np
 
-from lab.stats import FloatArray, RanovaResult, ranova
+from lab.stats import DIFFERENT_ALPHA, FloatArray, RanovaResult, ranova
 
 ALPHA: Final = 0.05
 """[DEFAULT] Significance level of the claim checks (the paper's own "same" threshold, §5.3)."""
@@ -317,6 +317,14 @@ def compare(
     }
 
 
+def agrees_with_paper(paper: str, res: RanovaResult) -> bool:
+    """Our RANOVA says what the paper says: "different" by the paper's rule, or (footnote 7)
+    a controller effect at p < 0.0001 without an interaction effect at that level."""
+    if paper == "controller effect only":
+        return res.p_controller < DIFFERENT_ALPHA <= res.p_interaction
+    return res.verdict == paper
+
+
 def available(comparisons: Sequence[Comparison], runs: Mapping[str, Curves]) -> list[Comparison]:
     return [c for c in comparisons if c.a in runs and c.b in runs]
 
@@ -343,14 +351,15 @@ def comparisons_markdown(runs: Mapping[str, Curves], permutations: int, seed: in
     if not pairs:
         return [*lines, "None of the paper's pairs were run.", ""]
     lines += [
-        "| Pair | Indicator | Paper | Ours | p_A | p_AB | p_A (F) | p_AB (F) |",
-        "| --- | --- | --- | --- | --- | --- | --- | --- |",
+        "| Pair | Indicator | Paper | Ours | Agrees | p_A | p_AB | p_A (F) | p_AB (F) |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
     for comp in pairs:
         for ind, res in compare(comp, runs, permutations, seed).items():
+            agrees = "yes" if agrees_with_paper(comp.paper[ind], res) else "no"
             lines.append(
                 f"| {comp.a} vs {comp.b} | {ind} | {comp.paper[ind]} ({comp.source}) | "
-                f"**{res.verdict}** | {_p(res.p_controller, permutations)} | "
+                f"**{res.verdict}** | {agrees} | {_p(res.p_controller, permutations)} | "
                 f"{_p(res.p_interaction, permutations)} | {res.p_controller_anova:.2g} | "
                 f"{res.p_interaction_anova:.2g} |"
             )

@@ -329,3 +329,18 @@ REFERENCE: Mapping[str, Mapping[int, PaperRow]] = _by_preset()
 def paper_rows(preset: str) -> Mapping[int, PaperRow]:
     """The paper's rows for `preset` by table number (empty if the paper has none)."""
     return REFERENCE.get(preset, MappingProxyType({}))
+
+
+PAPER_END_STATES: Mapping[str, str] = MappingProxyType(
+    {
+        # [PAPER Table 4] read as trial counts per spec §11.2 [INFERRED from the caption]: most
+        # trials stop in an isolated spot; "8 bumping" in the collisions column and "15 moving"
+        # in the distance column.
+        "ebii-switch-no-prediction": "8 bumping, 15 moving, 77 stationary",
+        # [PAPER Table 4] "3 bumping" collisions, distance 0.00 ± 0.00: nobody moves at the end.
+        "ebii-switch-no-activity-prediction": "3 bumping, 0 moving, 97 stationary",
+        # [PAPER Table 4] collisions 0.00 ± 0.00, distance 2.37 ± 0.00: every trial keeps moving.
+        "ebii-switch-no-energy-prediction": "100 moving",
+    }
+)
+"""How the paper's trigger ablations ended, where Table 4 lets one tell (spec §11.2)."""

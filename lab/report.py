@@ -21,7 +21,16 @@ from typing import TYPE_CHECKING, Any, Final
 import numpy as np
 
 from lab.claims import Curves, claims_markdown, comparisons_markdown
-from lab.paper import FIGURES, REFERENCE, TABLES, PaperRow, PaperTable, Text, Value
+from lab.paper import (
+    FIGURES,
+    PAPER_END_STATES,
+    REFERENCE,
+    TABLES,
+    PaperRow,
+    PaperTable,
+    Text,
+    Value,
+)
 from lab.spec import INDICATORS
 from lab.stats import FloatArray, curve_stats, summary
 
@@ -473,12 +482,13 @@ def end_states_markdown(runs: Sequence[Results], labels: Sequence[str]) -> list[
         "(spec §11.2): moving, bumping (pushing against a wall) or stationary, judged on the "
         "last period.",
         "",
-        *_md_header(["Controller", "Trials", "Moving", "Bumping", "Stationary"]),
+        *_md_header(["Controller", "Trials", "Moving", "Bumping", "Stationary", "Paper (of 100)"]),
     ]
     for i in rows:
         ends = runs[i].end_states
         counts = [str(ends.get(k, 0)) if ends else "n/a" for k in END_STATES]
-        lines.append(_md_row([labels[i], str(runs[i].trials), *counts]))
+        paper = PAPER_END_STATES.get(runs[i].controller, "—")
+        lines.append(_md_row([labels[i], str(runs[i].trials), *counts, paper]))
     return [*lines, ""]
 
 

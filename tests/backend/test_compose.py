@@ -77,7 +77,7 @@ def test_commands_are_real_cli_commands_with_real_options() -> None:
 def test_cli_options_are_settings_fields() -> None:
     serve = _cli().commands["serve"]
     for param in serve.params:
-        if param.name not in ("demo", "help"):
+        if param.name not in ("demo", "import_results", "help"):  # start-up actions, not settings
             assert f"ALEC_{str(param.name).upper()}" in FIELDS, param.name
 
 

@@ -1,9 +1,10 @@
 """Slow learnability tests: learners beat non-learners on short runs (Welch t, p < 0.01).
 
 Runs are deterministic (fixed seeds), so these p-values are properties of the code, not luck.
-What the calibrated world does not yet support is asserted nowhere: EBII does not beat Random on
-energy (0.052 vs 0.042, p = 0.28) and only-cognitive does not beat no-learning (p = 0.52);
-`docs/calibration.md` §4 says why.
+Measured with the calibrated Q-nets (η = 0.03, T = 0.05, docs/calibration.md §4): EBII against
+Random on energy 0.085 vs 0.042 (p = 0.0066), on reinforcement −0.529 vs −0.568 (p = 0.0056).
+Not asserted, because the calibrated world does not support it: only-cognitive does not beat
+no-learning on reinforcement (−0.598 vs −0.595, p = 0.09; docs/reproduction.md discusses why).
 """
 
 from __future__ import annotations
@@ -34,10 +35,11 @@ def welch_p(a: np.ndarray, b: np.ndarray) -> float:
     return float(stats.ttest_ind(a, b, equal_var=False).pvalue)
 
 
-def test_ebii_collides_less_than_random() -> None:
+def test_ebii_beats_random_on_energy_and_reinforcement() -> None:
     ebii, rand = last_sixth("ebii"), last_sixth("random")
-    assert ebii["collisions"].mean() < rand["collisions"].mean()
-    assert welch_p(ebii["collisions"], rand["collisions"]) < 0.01
+    for indicator in ("energy", "reinforcement"):
+        assert ebii[indicator].mean() > rand[indicator].mean(), indicator
+        assert welch_p(ebii[indicator], rand[indicator]) < 0.01, indicator
 
 
 def test_alec_ii_beats_no_learning_on_reinforcement() -> None:

@@ -15,6 +15,7 @@ import pytest
 from lab.paper import FIGURES, REFERENCE, TABLE_3, TABLE_4, TABLE_5, TABLES, Text, Value
 from lab.report import (
     PRESET_COLORS,
+    ReportOptions,
     ResultsFormatError,
     controller_color,
     load_results,
@@ -331,3 +332,34 @@ def test_write_report_names_a_bad_file(tmp_path: Path) -> None:
         write_report([good, bad], tmp_path / "out")
     with pytest.raises(ValueError, match="no results files"):
         write_report([], tmp_path / "out")
+
+
+def test_reproduction_report_has_end_states_verdicts_claims_and_notes(tmp_path: Path) -> None:
+    """What `make reproduce` asks of `alec report`: a named file, its own figures directory, the
+    end-state counts beside the paper's, the RANOVA verdicts, the claims and the discussion."""
+    ablation = results_doc("ebii-switch-no-prediction", level=0.0, seed=3)
+    ablation["end_states"] = {"moving": 4, "bumping": 1, "stationary": 7}
+    paths = [
+        write(tmp_path / "ebii.json", results_doc("ebii", level=0.6, seed=1)),
+        write(tmp_path / "eb.json", results_doc("eb", reinforcement=False, level=0.2, seed=2)),
+        write(tmp_path / "ab.json", ablation),
+    ]
+    options = ReportOptions(
+        name="reproduction.md",
+        figures="reproduction-figures",
+        title="Reproduction",
+        notes="Why we differ.",
+        permutations=2000,
+    )
+    path = write_report(paths, tmp_path, options)
+    text = path.read_text(encoding="utf-8")
+    assert path == tmp_path / "reproduction.md" and text.startswith("# Reproduction\n")
+    assert (tmp_path / "reproduction-figures" / "figure-6.png").is_file()
+    assert "](reproduction-figures/figure-6.png)" in text
+    ends = _table_row(text, "ebii-switch-no-prediction", after="### Table 4, end states")
+    assert ends[1:] == ["12", "4", "1", "7", "8 bumping, 15 moving, 77 stationary"]
+    energy = _table_row(text, "ebii vs eb", after="## Statistical comparisons")
+    assert energy[1:5] == ["energy", "different (§5.4.1)", "**different**", "yes"]
+    assert "1. **inconclusive** — EBII is close to EB" in text  # energy yes, the rest even
+    assert "✓ ebii energy > eb" in text and "? ebii distance < eb" in text
+    assert text.rstrip().endswith("## Discussion\n\nWhy we differ.")

@@ -66,7 +66,7 @@ def test_trigger_log_trail_and_snapshot(short_run: ShortRun) -> None:
 
 
 def test_rules_mark_the_current_state(short_run: ShortRun) -> None:
-    replay = Replay(short_run.exp, 0, short_run.blobs[0][2])
+    replay = Replay(short_run.exp, 1, short_run.blobs[1][2])  # trial 1 has extracted rules
     replay.advance(10)
     rules = replay.rules()
     assert rules, "ALEC II has rules after a few periods"

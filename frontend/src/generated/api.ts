@@ -743,9 +743,9 @@ export interface components {
              *       "hidden": 10,
              *       "activation": "sigmoid",
              *       "init_scale": 0.1,
-             *       "learning_rate": 0.1,
+             *       "learning_rate": 0.03,
              *       "gamma": 0.9,
-             *       "temperature": 0.1,
+             *       "temperature": 0.05,
              *       "learning": true,
              *       "reward": "trigger"
              *     }
@@ -1907,7 +1907,7 @@ export interface components {
             init_scale: number;
             /**
              * Learning Rate
-             * @default 0.1
+             * @default 0.03
              */
             learning_rate: number;
             /**
@@ -1917,7 +1917,7 @@ export interface components {
             gamma: number;
             /**
              * Temperature
-             * @default 0.1
+             * @default 0.05
              */
             temperature: number;
             /**
