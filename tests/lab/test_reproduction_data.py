@@ -9,8 +9,8 @@ from pathlib import Path
 
 import pytest
 
-from lab.reproduce import Plan, paper_controllers, read_doc
 from lab.report import load_results
+from lab.reproduce import Plan, paper_controllers, read_doc
 
 ROOT = Path(__file__).resolve().parents[2]
 RESULTS = ROOT / "results" / "gadanho2003-20x3000000"
