@@ -37,31 +37,22 @@ def _queue_demo(services: Any) -> None:
 
 def _import_results(services: Any, files: list[Path]) -> None:
     """Load results files as completed experiments, as `POST /api/experiments/import` does."""
-    from agent.presets import PRESETS
-    from backend.validation import results_document
+    from backend.validation import readable, results_document
     from lab.report import read_document
 
     for path in files:
         try:
             doc = results_document(read_document(path))
-        except (ValueError, RequestValidationError) as exc:
-            fail(f"--import {path}: {_problem(exc)}")
-        preset = doc.controller if doc.controller in PRESETS else None
+        except ValueError as exc:
+            fail(f"--import {path}: {exc}")
+        except RequestValidationError as exc:
+            fail(f"--import {path}: {readable(exc)[0]}")
         name = f"{doc.controller} ({path.parent.name})"
         rec, created = services.dispatcher.import_results(
-            doc.spec, doc.rows, name, preset, doc.key, doc.code_version or "imported"
+            doc.spec, doc.rows, name, doc.preset, doc.key, doc.stored_version
         )
         if created:
             typer.echo(f"imported {path} as experiment {rec.id}")
-
-
-def _problem(exc: Exception) -> str:
-    if isinstance(exc, RequestValidationError):
-        errors = exc.errors()
-        return "; ".join(
-            f"{'.'.join(str(x) for x in e.get('loc', ())[1:])}: {e.get('msg')}" for e in errors
-        )
-    return str(exc)
 
 
 def run_server(

@@ -470,16 +470,14 @@ class Dispatcher:
     def _create(
         self, spec: ExperimentSpec, name: str, preset: str | None, key: str | None, version: str
     ) -> tuple[ExperimentRecord, bool]:
-        if key is not None:
-            existing = self.store.find_idempotent(key)
-            if existing is not None:
-                return existing, False
-        rec = self.store.create_experiment(
-            spec, name=name, preset=preset, code_version=version, idempotency_key=key
+        rec, created = self._once(
+            key,
+            lambda: self.store.create_experiment(
+                spec, name=name, preset=preset, code_version=version, idempotency_key=key
+            ),
         )
-        self._maybe_queued = True
-        self._publish_record(rec, kind="created")
-        return rec, True
+        self._maybe_queued |= created
+        return rec, created
 
     def _import(
         self,
@@ -490,12 +488,22 @@ class Dispatcher:
         key: str,
         version: str,
     ) -> tuple[ExperimentRecord, bool]:
-        existing = self.store.find_idempotent(key)
-        if existing is not None:
-            return existing, False
-        rec = self.store.import_experiment(
-            spec, rows, name=name, preset=preset, code_version=version, idempotency_key=key
+        return self._once(
+            key,
+            lambda: self.store.import_experiment(
+                spec, rows, name=name, preset=preset, code_version=version, idempotency_key=key
+            ),
         )
+
+    def _once(
+        self, key: str | None, insert: Callable[[], ExperimentRecord]
+    ) -> tuple[ExperimentRecord, bool]:
+        """The experiment an idempotency key already made, or a new one announced as created."""
+        if key is not None:
+            existing = self.store.find_idempotent(key)
+            if existing is not None:
+                return existing, False
+        rec = insert()
         self._publish_record(rec, kind="created")
         return rec, True
 

@@ -157,6 +157,63 @@ class PeriodRow:
     values: Mapping[str, float]
 
 
+def _add_experiment(
+    s: Session,
+    spec: ExperimentSpec,
+    status: str,
+    name: str,
+    preset: str | None,
+    code_version: str,
+    idempotency_key: str | None,
+) -> Experiment:
+    """Add an experiment and its trials (seeds derived from the root seed), all `queued` or
+    all `completed` (every period done, finished now)."""
+    done = status == "completed"
+    now, n = utcnow(), spec.n_periods
+    row = Experiment(
+        name=name,
+        preset=preset,
+        spec=json.dumps(spec.model_dump(mode="json"), sort_keys=True),
+        status=status,
+        progress=1.0 if done else 0.0,
+        periods_done=spec.trials * n if done else 0,
+        periods_total=spec.trials * n,
+        trials_total=spec.trials,
+        trials_done=spec.trials if done else 0,
+        created_at=now,
+        finished_at=now if done else None,
+        code_version=code_version,
+        idempotency_key=idempotency_key,
+    )
+    s.add(row)
+    s.flush()
+    s.add_all(
+        Trial(
+            experiment_id=row.id,
+            index=i,
+            seed=trial_seed(spec.seed, i),
+            status=status,
+            attempts=0,
+            last_period=n - 1 if done else -1,
+        )
+        for i in range(spec.trials)
+    )
+    return row
+
+
+def _period_params(experiment_id: int, rows: Sequence[PeriodRow]) -> list[dict[str, Any]]:
+    """Bulk-insert parameters of period_results: each row's indicators as a JSON object."""
+    return [
+        {
+            "experiment_id": experiment_id,
+            "trial_index": r.trial,
+            "period": r.period,
+            "values": json.dumps(dict(r.values)),
+        }
+        for r in rows
+    ]
+
+
 def _table(model: type[Base]) -> Table:
     return cast(Table, model.__table__)
 
@@ -239,33 +296,7 @@ class Store:
     ) -> ExperimentRecord:
         """Insert a queued experiment and its trials (seeds derived from the root seed)."""
         with self._write() as s:
-            row = Experiment(
-                name=name,
-                preset=preset,
-                spec=json.dumps(spec.model_dump(mode="json"), sort_keys=True),
-                status="queued",
-                progress=0.0,
-                periods_done=0,
-                periods_total=spec.trials * spec.n_periods,
-                trials_total=spec.trials,
-                trials_done=0,
-                created_at=utcnow(),
-                code_version=code_version,
-                idempotency_key=idempotency_key,
-            )
-            s.add(row)
-            s.flush()
-            s.add_all(
-                Trial(
-                    experiment_id=row.id,
-                    index=i,
-                    seed=trial_seed(spec.seed, i),
-                    status="queued",
-                    attempts=0,
-                    last_period=-1,
-                )
-                for i in range(spec.trials)
-            )
+            row = _add_experiment(s, spec, "queued", name, preset, code_version, idempotency_key)
             return ExperimentRecord.of(row)
 
     def import_experiment(
@@ -282,51 +313,11 @@ class Store:
         transaction (`POST /api/experiments/import`): stored as the dispatcher leaves a
         completed one, so nothing ever schedules it. It never started here: no start time,
         no heartbeats."""
-        now = utcnow()
-        n = spec.n_periods
         with self._write() as s:
-            row = Experiment(
-                name=name,
-                preset=preset,
-                spec=json.dumps(spec.model_dump(mode="json"), sort_keys=True),
-                status="completed",
-                progress=1.0,
-                periods_done=spec.trials * n,
-                periods_total=spec.trials * n,
-                trials_total=spec.trials,
-                trials_done=spec.trials,
-                created_at=now,
-                finished_at=now,
-                code_version=code_version,
-                idempotency_key=idempotency_key,
-            )
-            s.add(row)
-            s.flush()
-            s.add_all(
-                Trial(
-                    experiment_id=row.id,
-                    index=i,
-                    seed=trial_seed(spec.seed, i),
-                    status="completed",
-                    attempts=0,
-                    last_period=n - 1,
-                )
-                for i in range(spec.trials)
-            )
+            row = _add_experiment(s, spec, "completed", name, preset, code_version, idempotency_key)
             s.flush()
             if rows:
-                s.execute(
-                    insert(_table(PeriodResult)),
-                    [
-                        {
-                            "experiment_id": row.id,
-                            "trial_index": r.trial,
-                            "period": r.period,
-                            "values": json.dumps(dict(r.values)),
-                        }
-                        for r in rows
-                    ],
-                )
+                s.execute(insert(_table(PeriodResult)), _period_params(row.id, rows))
             return ExperimentRecord.of(row)
 
     def start_experiment(self, experiment_id: int) -> None:
@@ -359,18 +350,7 @@ class Store:
         pr, cp, tr, ex = (_table(m) for m in (PeriodResult, Checkpoint, Trial, Experiment))
         with self._write_engine.begin() as conn:
             if rows:
-                conn.execute(
-                    self._insert_ignore(pr),
-                    [
-                        {
-                            "experiment_id": experiment_id,
-                            "trial_index": r.trial,
-                            "period": r.period,
-                            "values": json.dumps(dict(r.values)),
-                        }
-                        for r in rows
-                    ],
-                )
+                conn.execute(self._insert_ignore(pr), _period_params(experiment_id, rows))
             if checkpoints:
                 conn.execute(
                     self._insert_ignore(cp),

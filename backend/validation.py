@@ -66,10 +66,16 @@ def message(errors: Sequence[dict[str, Any]]) -> str:
     return "; ".join(parts)
 
 
+def readable(exc: RequestValidationError) -> tuple[str, list[dict[str, Any]]]:
+    """The one-line message and the cleaned errors of a 422, as the API answers them."""
+    errors = [clean_error(e) for e in exc.errors()]
+    return message(errors), errors
+
+
 async def validation_handler(_request: Request, exc: Exception) -> JSONResponse:
     assert isinstance(exc, RequestValidationError)
-    errors = [clean_error(e) for e in exc.errors()]
-    return JSONResponse(status_code=422, content={"message": message(errors), "detail": errors})
+    text, errors = readable(exc)
+    return JSONResponse(status_code=422, content={"message": text, "detail": errors})
 
 
 def _world(value: Any) -> tuple[WorldSpec | None, list[dict[str, Any]]]:
@@ -159,6 +165,16 @@ class ImportedResults:
     """Every trial × period, by trial index then period, with the stored indicators."""
     key: str
     """The idempotency key: "import:" + sha256 of the document's canonical JSON."""
+
+    @property
+    def preset(self) -> str | None:
+        """The preset the experiment is listed under: the controller, if it names one."""
+        return self.controller if self.controller in PRESETS else None
+
+    @property
+    def stored_version(self) -> str:
+        """The code version to store: the document's, else "imported"."""
+        return self.code_version or "imported"
 
 
 class _TooManyProblemsError(Exception):

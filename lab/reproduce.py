@@ -28,6 +28,7 @@ from typing import Any, Final
 
 from agent.presets import get_preset
 from lab.paper import TABLES
+from lab.report import ResultsFormatError, read_document
 from lab.results import TrialLog, document, run_experiment
 from lab.spec import ExperimentSpec
 from sim.spec import world_preset
@@ -95,19 +96,13 @@ def write_doc(path: Path, doc: Mapping[str, Any]) -> None:
     os.replace(tmp, path)
 
 
-def read_doc(path: Path) -> dict[str, Any]:
-    with gzip.open(path, "rt", encoding="utf-8") as f:
-        doc: dict[str, Any] = json.load(f)
-    return doc
-
-
 def _done(path: Path, exp: ExperimentSpec) -> bool:
     """True if `path` holds results of `exp`; ReproductionError if it holds another spec's."""
     if not path.exists():
         return False
     try:
-        doc = read_doc(path)
-    except (OSError, EOFError, ValueError) as exc:  # EOFError: a truncated gzip stream
+        doc = read_document(path)
+    except ResultsFormatError as exc:
         raise ReproductionError(f"{path}: unreadable ({exc}); remove it to re-run") from exc
     if doc.get("spec") != exp.model_dump(mode="json"):
         raise ReproductionError(
@@ -140,7 +135,7 @@ def _logs(doc: Mapping[str, Any]) -> list[TrialLog]:
 def merge(plan: Plan, controller: str) -> Path:
     """Join a controller's part files into its results file (rule counts carried over)."""
     exp = plan.experiment(controller)
-    parts = [read_doc(plan.part_path(controller, lo, hi)) for lo, hi in plan.chunks()]
+    parts = [read_document(plan.part_path(controller, lo, hi)) for lo, hi in plan.chunks()]
     logs = [log for part in parts for log in _logs(part)]
     steps = sum(exp.steps * len(p["trials"]) for p in parts)
     seconds = sum(exp.steps * len(p["trials"]) / p["trial_steps_per_s"] for p in parts)

@@ -12,7 +12,6 @@ from fastapi import APIRouter, Body, Header, HTTPException, Path, Query, Request
 from fastapi.sse import EventSourceResponse, ServerSentEvent
 from pydantic import ValidationError
 
-from agent.presets import PRESETS
 from backend import analysis
 from backend.deps import (
     AdminToken,
@@ -169,14 +168,13 @@ def import_experiment(
     document is a 422 naming the field and stores nothing. Importing the same document again
     answers 200 with the experiment it made."""
     doc = results_document(document)
-    preset = doc.controller if doc.controller in PRESETS else None
     rec, created = dispatcher.import_results(
         doc.spec,
         doc.rows,
         name or f"{doc.controller} (imported)",
-        preset,
+        doc.preset,
         doc.key,
-        doc.code_version or "imported",
+        doc.stored_version,
     )
     if not created:
         response.status_code = status.HTTP_200_OK

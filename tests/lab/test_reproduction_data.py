@@ -9,8 +9,8 @@ from pathlib import Path
 
 import pytest
 
-from lab.report import load_results
-from lab.reproduce import Plan, paper_controllers, read_doc
+from lab.report import load_results, read_document
+from lab.reproduce import Plan, paper_controllers
 
 ROOT = Path(__file__).resolve().parents[2]
 RESULTS = ROOT / "results" / "gadanho2003-20x3000000"
@@ -26,7 +26,7 @@ def test_every_paper_controller_has_its_results_file() -> None:
 @pytest.mark.parametrize("controller", paper_controllers())
 def test_results_file_is_this_codes_run_of_the_preset(controller: str) -> None:
     path = PLAN.final_path(controller)
-    doc = read_doc(path)
+    doc = read_document(path)
     assert doc["spec"] == PLAN.experiment(controller).model_dump(mode="json"), (
         f"{path} was made with another spec than the current {controller!r} preset in "
         "gadanho2003: re-run `make reproduce` (after removing the stale file)"
