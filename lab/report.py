@@ -124,6 +124,10 @@ class Results:
     seed: int | None = None
     end_states: Mapping[str, int] | None = None
     """How many trials ended moving / bumping / stationary (spec §11.2), if the file says."""
+    trigger_rates: tuple[float, ...] | None = None
+    """Each trial's trigger (decision) steps per 1,000 steps, if the file says."""
+    rules: tuple[int, ...] | None = None
+    """Each trial's final rule count (controllers with a cognitive system), if the file says."""
 
     @property
     def trials(self) -> int:
@@ -238,6 +242,8 @@ def load_results(path: str | Path) -> Results:
         curves[name] = matrix
 
     steps, seed = doc.get("steps"), doc.get("seed")
+    trigger_rates = _per_trial(trials, "trigger_rate_per_1000", path)
+    rules = _per_trial(trials, "rules", path)
     ends = doc.get("end_states")
     end_states = (
         MappingProxyType({str(k): v for k, v in ends.items()})
@@ -253,7 +259,25 @@ def load_results(path: str | Path) -> Results:
         steps=steps if isinstance(steps, int) and not isinstance(steps, bool) else None,
         seed=seed if isinstance(seed, int) and not isinstance(seed, bool) else None,
         end_states=end_states,
+        trigger_rates=trigger_rates,
+        rules=None if rules is None else tuple(int(n) for n in rules),
     )
+
+
+def _per_trial(
+    trials: Sequence[Mapping[str, Any]], key: str, path: Path
+) -> tuple[float, ...] | None:
+    """trials[i][key] of every trial as numbers, or None when no trial has the key (older files,
+    controllers without rules). A file that gives it for some trials only is malformed."""
+    have = [key in t for t in trials]
+    if not any(have):
+        return None
+    if not all(have):
+        raise ResultsFormatError(f"{path}: trials[{have.index(False)}]: missing key '{key}'")
+    values = tuple(_number(t[key], path, f"trials[{i}].{key}") for i, t in enumerate(trials))
+    if any(v < 0 for v in values):
+        raise ResultsFormatError(f"{path}: '{key}' must not be negative")
+    return values
 
 
 # --- colours and labels ---------------------------------------------------------------------
@@ -495,6 +519,37 @@ def end_states_markdown(runs: Sequence[Results], labels: Sequence[str]) -> list[
 END_STATES: Final = ("moving", "bumping", "stationary")
 
 
+def _mean_ci(values: Sequence[float]) -> str:
+    a = np.asarray(values, dtype=float)
+    if len(a) < 2:
+        return f"{a.mean():.1f} (1 trial)"
+    return f"{a.mean():.1f} ± {1.96 * a.std(ddof=1) / math.sqrt(len(a)):.1f}"
+
+
+def decisions_markdown(runs: Sequence[Results], labels: Sequence[str]) -> list[str]:
+    """How often each controller decided, and how many rules the cognitive ones ended with."""
+    rows = [i for i, r in enumerate(runs) if r.trigger_rates is not None or r.rules is not None]
+    if not rows:
+        return []
+    lines = [
+        "### Decisions and rules",
+        "",
+        "Trigger steps (behaviour selections) per 1,000 steps over the whole trial, and the "
+        "number of rules each cognitive controller's trials hold at the end (at most 100, "
+        "[PAPER §5.2]); mean ± 95 % CI across trials, with the range.",
+        "",
+        *_md_header(["Controller", "Triggers per 1,000 steps", "Rules at the end", "Range"]),
+    ]
+    for i in rows:
+        run = runs[i]
+        rates = "n/a" if run.trigger_rates is None else _mean_ci(run.trigger_rates)
+        rules, spread = "—", "—"
+        if run.rules is not None:
+            rules, spread = _mean_ci(run.rules), f"{min(run.rules)}–{max(run.rules)}"
+        lines.append(_md_row([labels[i], rates, rules, spread]))
+    return [*lines, ""]
+
+
 @dataclass(frozen=True)
 class ReportOptions:
     """How `write_report` names and fills its output."""
@@ -556,6 +611,7 @@ def write_report(
         lines += paper_table_markdown(table, runs, labels)
     lines += end_states_markdown(runs, labels)
     lines += other_table_markdown(runs, labels)
+    lines += decisions_markdown(runs, labels)
 
     by_controller = _curves_by_controller(runs)
     lines += comparisons_markdown(by_controller, opts.permutations, opts.seed)

@@ -3,11 +3,15 @@
 Runs are deterministic (fixed seeds), so these p-values are properties of the code, not luck.
 Measured with the calibrated Q-nets (η = 0.03, T = 0.05, docs/calibration.md §4): EBII against
 Random on energy 0.085 vs 0.042 (p = 0.0066), on reinforcement −0.529 vs −0.568 (p = 0.0056).
-Not asserted, because the calibrated world does not support it: only-cognitive does not beat
-no-learning on reinforcement (−0.598 vs −0.595, p = 0.09; docs/reproduction.md discusses why).
+Issue 4 also asks that only-cognitive beat no-learning on reinforcement. In gadanho2003 it does
+not (−0.598 vs −0.595, p = 0.09), nor in any of seven other settings tried (docs/calibration.md
+§5). That test is kept as a strict xfail: it fails the suite the day a change makes it pass, so
+the criterion is promoted rather than forgotten.
 """
 
 from __future__ import annotations
+
+from functools import cache
 
 import numpy as np
 import pytest
@@ -23,6 +27,7 @@ TRIALS, STEPS = 20, 300_000
 pytestmark = pytest.mark.slow
 
 
+@cache  # no-learning serves two tests; the runs are deterministic
 def last_sixth(controller: str) -> dict[str, np.ndarray]:
     exp = ExperimentSpec(
         controller=get_preset(controller), trials=TRIALS, steps=STEPS, period=STEPS // 6, seed=1
@@ -46,3 +51,14 @@ def test_alec_ii_beats_no_learning_on_reinforcement() -> None:
     alec, none = last_sixth("alec-ii"), last_sixth("no-learning")
     assert alec["reinforcement"].mean() > none["reinforcement"].mean()
     assert welch_p(alec["reinforcement"], none["reinforcement"]) < 0.01
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="issue 4 (open): energy never leaves Danger for frozen nets in gadanho2003, so version"
+    " II's rules cannot raise reinforcement (docs/calibration.md §5)",
+)
+def test_only_cognitive_beats_no_learning_on_reinforcement() -> None:
+    rules, none = last_sixth("only-cognitive"), last_sixth("no-learning")
+    assert rules["reinforcement"].mean() > none["reinforcement"].mean()
+    assert welch_p(rules["reinforcement"], none["reinforcement"]) < 0.01

@@ -363,3 +363,51 @@ def test_reproduction_report_has_end_states_verdicts_claims_and_notes(tmp_path: 
     assert "1. **inconclusive** — EBII is close to EB" in text  # energy yes, the rest even
     assert "✓ ebii energy > eb" in text and "? ebii distance < eb" in text
     assert text.rstrip().endswith("## Discussion\n\nWhy we differ.")
+
+
+def test_report_tabulates_trigger_rates_and_rule_counts(tmp_path: Path) -> None:
+    """Issue 4 asks for the mean number of rules per trial beside Table 5."""
+    alec = results_doc("alec-ii", trials=4, seed=4)
+    for trial, (rate, rules) in zip(
+        alec["trials"], [(18.0, 10), (20.0, 14), (19.0, 12), (23.0, 20)], strict=True
+    ):
+        trial["trigger_rate_per_1000"], trial["rules"] = rate, rules
+    ebii = results_doc("ebii", trials=3, seed=5)
+    for trial in ebii["trials"]:
+        trial["trigger_rate_per_1000"] = 20.5
+    old = results_doc("random", trials=3, seed=6)  # a file from before the fields existed
+    paths = [write(tmp_path / f"{n}.json", d) for n, d in [("a", alec), ("e", ebii), ("r", old)]]
+    loaded = load_results(paths[0])
+    assert loaded.rules == (10, 14, 12, 20) and loaded.trigger_rates == (18.0, 20.0, 19.0, 23.0)
+    assert load_results(paths[2]).rules is None
+    text = write_report(paths, tmp_path, ReportOptions(permutations=200)).read_text("utf-8")
+    after = "### Decisions and rules"
+    ci = 1.96 * np.std([10, 14, 12, 20], ddof=1) / 2
+    assert _table_row(text, "alec-ii", after=after)[1:] == [
+        "20.0 ± 2.1",  # 1.96 · 2.16 / √4
+        f"14.0 ± {ci:.1f}",
+        "10–20",
+    ]
+    assert _table_row(text, "ebii", after=after)[1:] == ["20.5 ± 0.0", "—", "—"]
+    assert "| random |" not in text.split(after)[1].split("##")[0]
+
+
+@pytest.mark.parametrize(
+    ("value", "message"),
+    [
+        (None, "trials[2]: missing key 'rules'"),
+        ("many", "trials[1].rules: expected a number, got str"),
+        (-1, "'rules' must not be negative"),
+    ],
+)
+def test_load_results_checks_rule_counts(tmp_path: Path, value: object, message: str) -> None:
+    doc = results_doc("alec-ii", trials=3)
+    doc["trials"][0]["rules"] = 5
+    if value is not None:
+        doc["trials"][1]["rules"] = value
+        doc["trials"][2]["rules"] = 5
+    else:
+        doc["trials"][1]["rules"] = 5
+    path = write(tmp_path / "bad.json", doc)
+    with pytest.raises(ResultsFormatError, match=re.escape(f"{path}: {message}")):
+        load_results(path)
