@@ -1,5 +1,6 @@
 """Calibration step 5: controllers side by side on the last sixth of a run (Welch t against the
-first one), in gadanho2003 with optional energy (D6–D9), Q-net (D14–D15) and rule overrides.
+first one), in gadanho2003 with optional energy (D6–D9), Q-net (D14–D15), rule and behaviour
+(D3) overrides.
 
 .venv/bin/python scripts/calibration/compare.py 20 300000 \
     '{"recovery_steps": 2000, "qnet": {"init_scale": 0.01}}' no-learning only-cognitive
@@ -29,8 +30,11 @@ def world(energy: dict[str, Any]) -> WorldSpec:
     return w.model_copy(update={"energy": w.energy.model_copy(update=energy)})
 
 
-def controller(name: str, qnet: dict[str, Any], cognitive: dict[str, Any]) -> ControllerSpec:
+def controller(name: str, over: dict[str, dict[str, Any]]) -> ControllerSpec:
     c = get_preset(name)
+    qnet, cognitive = over.get("qnet"), over.get("cognitive")
+    if over.get("behaviours"):
+        c = c.model_copy(update={"behaviours": c.behaviours.model_copy(update=over["behaviours"])})
     if qnet and c.qnet is not None:
         c = c.model_copy(update={"qnet": c.qnet.model_copy(update=qnet)})
     if cognitive and c.cognitive is not None:
@@ -44,11 +48,11 @@ def last_sixth(exp: ExperimentSpec) -> dict[str, np.ndarray]:
 
 
 def main(trials: int, steps: int, over: dict[str, Any], names: list[str]) -> None:
-    qnet, cognitive = over.pop("qnet", {}), over.pop("cognitive", {})
+    parts = {k: over.pop(k, {}) for k in ("qnet", "cognitive", "behaviours")}
     started, res = time.time(), {}
     for name in names:
         exp = ExperimentSpec(
-            controller=controller(name, qnet, cognitive),
+            controller=controller(name, parts),
             world=world(over),
             trials=trials,
             steps=steps,
@@ -56,7 +60,7 @@ def main(trials: int, steps: int, over: dict[str, Any], names: list[str]) -> Non
             seed=1,
         )
         res[name] = last_sixth(exp)
-    print(f"energy {over} qnet {qnet} cognitive {cognitive}: {time.time() - started:.0f} s")
+    print(f"energy {over} {parts}: {time.time() - started:.0f} s")
     for name in names:
         print(f"{name:16s}", " ".join(f"{k[:4]} {res[name][k].mean():+.3f}" for k in INDICATORS))
     for name in names[1:]:

@@ -4,7 +4,7 @@ Runs are deterministic (fixed seeds), so these p-values are properties of the co
 Measured with the calibrated Q-nets (η = 0.03, T = 0.05, docs/calibration.md §4): EBII against
 Random on energy 0.085 vs 0.042 (p = 0.0066), on reinforcement −0.529 vs −0.568 (p = 0.0056).
 Issue 4 also asks that only-cognitive beat no-learning on reinforcement. In gadanho2003 it does
-not (−0.598 vs −0.595, p = 0.09), nor in any of seven other settings tried (docs/calibration.md
+not (−0.598 vs −0.595, p = 0.09), nor in any of eight other settings tried (docs/calibration.md
 §5). That test is kept as a strict xfail: it fails the suite the day a change makes it pass, so
 the criterion is promoted rather than forgotten.
 """
