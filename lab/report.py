@@ -520,10 +520,11 @@ END_STATES: Final = ("moving", "bumping", "stationary")
 
 
 def _mean_ci(values: Sequence[float]) -> str:
-    a = np.asarray(values, dtype=float)
-    if len(a) < 2:
-        return f"{a.mean():.1f} (1 trial)"
-    return f"{a.mean():.1f} ± {1.96 * a.std(ddof=1) / math.sqrt(len(a)):.1f}"
+    """Per-trial values as a table cell: the same mean ± CI as the indicator cells."""
+    if len(values) < 2:
+        return f"{values[0]:.1f} (1 trial)"
+    cell = summary(np.asarray(values, dtype=float)[:, None], 1)  # one "period" per trial
+    return f"{cell['mean']:.1f} ± {cell['ci95']:.1f}"
 
 
 def decisions_markdown(runs: Sequence[Results], labels: Sequence[str]) -> list[str]:
