@@ -23,7 +23,7 @@ from typing import Final, Literal
 
 import numpy as np
 
-from lab.stats import DIFFERENT_ALPHA, FloatArray, RanovaResult, ranova
+from lab.stats import DIFFERENT_ALPHA, FloatArray, RanovaResult, ranova, summary
 
 ALPHA: Final = 0.05
 """[DEFAULT] Significance level of the claim checks (the paper's own "same" threshold, §5.3)."""
@@ -256,7 +256,8 @@ def run_check(check: Check, runs: Mapping[str, Curves]) -> CheckResult:
     a = runs[check.a]
     if check.relation == "≈ 0":
         x = a.final(check.indicator)
-        upper = x.mean() + 1.96 * x.std(ddof=1) / np.sqrt(x.size) if x.size > 1 else x.mean()
+        cell = summary(x[:, None], 1) if x.size > 1 else None  # one "period" per trial
+        upper = cell["mean"] + cell["ci95"] if cell else float(x.mean())
         ok = upper < NEAR_ZERO
         return CheckResult(
             check, "pass" if ok else "fail", f"mean {x.mean():.3f}, CI upper bound {upper:.3f}"
