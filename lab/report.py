@@ -244,6 +244,9 @@ def load_results(path: str | Path) -> Results:
     steps, seed = doc.get("steps"), doc.get("seed")
     trigger_rates = _per_trial(trials, "trigger_rate_per_1000", path)
     rules = _per_trial(trials, "rules", path)
+    for i, n in enumerate(rules or ()):
+        if not n.is_integer():  # a rule count; int() would silently truncate a corrupt file
+            raise ResultsFormatError(f"{path}: trials[{i}].rules: expected a whole number, got {n}")
     ends = doc.get("end_states")
     end_states = (
         MappingProxyType({str(k): v for k, v in ends.items()})

@@ -398,6 +398,7 @@ def test_report_tabulates_trigger_rates_and_rule_counts(tmp_path: Path) -> None:
         (None, "trials[2]: missing key 'rules'"),
         ("many", "trials[1].rules: expected a number, got str"),
         (-1, "'rules' must not be negative"),
+        (3.5, "trials[1].rules: expected a whole number, got 3.5"),
     ],
 )
 def test_load_results_checks_rule_counts(tmp_path: Path, value: object, message: str) -> None:
