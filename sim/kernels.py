@@ -378,6 +378,7 @@ def after_move_kernel(
 def start_pose(
     rects: np.ndarray,
     bitmap: np.ndarray,
+    pockets: np.ndarray,
     origin: np.ndarray,
     width: float,
     height: float,
@@ -388,7 +389,11 @@ def start_pose(
     s: int,
 ) -> tuple[float, float, float]:
     """Michel's ChooseRandomPosition: uniform position, rejected while the centre or any of 8
-    points at `clearance` is an obstacle pixel or the body touches an obstacle; uniform α."""
+    points at `clearance` is an obstacle pixel or the body touches an obstacle; uniform α.
+
+    Also rejected: a centre in one of the `pockets` (compile_world), the free space the robot
+    could never leave. The test comes last, so every start it does not reject is drawn exactly
+    as before."""
     pix, radius = params[P_PIXEL_MM], params[P_RADIUS]
     while True:
         x = radius + (width - 2 * radius) * (rnd(rng, i, s, 1 << 15) / 32768.0)
@@ -402,6 +407,8 @@ def start_pose(
             ok = not occupied(
                 bitmap, origin, 1.0 / pix, x + r * math.cos(ang), y + r * math.sin(ang)
             )
+        if ok and occupied(pockets, origin, 1.0 / pix, x, y):
+            ok = False
         if ok:
             a = 2.0 * math.pi * rnd(rng, i, s, 1 << 15) / 32768.0
             return x, y, a

@@ -11,7 +11,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.ndimage import distance_transform_edt
+from scipy.ndimage import distance_transform_edt, label
 
 from sim.spec import WorldSpec
 
@@ -75,6 +75,9 @@ class CompiledWorld:
     """(2,) mm coordinates of the bitmap's pixel (0, 0) corner."""
     lamps: np.ndarray
     """(L, 2) lamp positions in mm."""
+    pockets: np.ndarray
+    """(H, W) uint8, 1 where the robot's centre would be in a free region cut off from the largest
+    one (a lamp's closed guard): a random start there would trap the robot for the whole trial."""
     params: np.ndarray
     """Packed scalar parameters, see `PARAM_NAMES`."""
 
@@ -215,4 +218,21 @@ def compile_world(w: WorldSpec) -> CompiledWorld:
     bitmap, origin = rasterise(w)
     clear = distance_transform_edt(bitmap == 0) * w.sensors.pixel_mm
     lamps = np.array([(s.x, s.y) for s in w.sources], dtype=np.float64).reshape(-1, 2)
-    return CompiledWorld(w, rects, bitmap, clear, origin, lamps, pack_params(w))
+    pockets = enclosed_pockets(clear, w.robot.diameter_mm / 2)
+    return CompiledWorld(w, rects, bitmap, clear, origin, lamps, pockets, pack_params(w))
+
+
+def enclosed_pockets(clear: np.ndarray, radius: float) -> np.ndarray:
+    """Pixels where the robot's body fits but which the largest such region does not connect to.
+
+    [PAPER §5.1] the lamps are "surrounded by bricks", and our guards close them off entirely, so
+    the space inside a guard is free yet unreachable. Michel's ChooseRandomPosition only checks for
+    obstacles; in `gadanho2003` it put 1 in 20 robots inside a guard, where they spent the whole
+    trial. Regions are 4-connected, so a diagonal gap between two pixels does not count as a way
+    through."""
+    labels, n = label(clear > radius)
+    if n <= 1:
+        return np.zeros(clear.shape, dtype=np.uint8)
+    sizes = np.bincount(labels.ravel())
+    sizes[0] = 0  # label 0 is where the body does not fit
+    return ((labels != 0) & (labels != int(np.argmax(sizes)))).astype(np.uint8)

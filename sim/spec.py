@@ -189,7 +189,9 @@ class WorldSpec(Frozen):
     """[PAPER §5.3] distance = diagonal of the bounding box of the positions in each such window."""
     start_clearance_mm: Annotated[float, Field(ge=0, le=200)] = 30.0
     """[SRC ChooseRandomPosition] a start pose is rejected when any of 9 points (centre and 8 at
-    this radius, 15 px) lies on an obstacle; we also require the body to be clear of obstacles."""
+    this radius, 15 px) lies on an obstacle; we also require the body to be clear of obstacles
+    and the centre to be outside the pockets, free space cut off from the rest of the arena such
+    as the inside of a lamp's guard (`sim.khepera.enclosed_pockets`)."""
     start_pose: tuple[float, float, float] | None = None
     """Fixed start (x, y, α) instead of a random one; must be in free space."""
 

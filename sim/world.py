@@ -75,6 +75,7 @@ class BatchWorld:
         self.x[i], self.y[i], self.a[i] = kn.start_pose(
             cw.rects,
             cw.bitmap,
+            cw.pockets,
             cw.origin,
             w.width_mm,
             w.height_mm,

@@ -1,12 +1,13 @@
 """Slow learnability tests: learners beat non-learners on short runs (Welch t, p < 0.01).
 
 Runs are deterministic (fixed seeds), so these p-values are properties of the code, not luck.
-Measured with the calibrated Q-nets (η = 0.03, T = 0.05, docs/calibration.md §4): EBII against
-Random on energy 0.085 vs 0.042 (p = 0.0066), on reinforcement −0.529 vs −0.568 (p = 0.0056).
-Issue 4 also asks that only-cognitive beat no-learning on reinforcement. In gadanho2003 it does
-not (−0.598 vs −0.595, p = 0.09), nor in any of eight other settings tried (docs/calibration.md
-§5). That test is kept as a strict xfail: it fails the suite the day a change makes it pass, so
-the criterion is promoted rather than forgotten.
+Measured with the calibrated Q-nets (η = 0.03, T = 0.05, docs/calibration.md §4), no robot
+starting inside a lamp's guard: EBII against Random on energy 0.094 vs 0.043 (p = 0.002), on
+reinforcement −0.520 vs −0.567 (p = 0.0019); ALEC II against no-learning −0.571 vs −0.595
+(p = 0.0047). Issue 4 also asks that only-cognitive beat no-learning on reinforcement. In
+gadanho2003 it does not (−0.598 vs −0.595, p = 0.065, the wrong way), nor in any of fourteen
+other settings tried (docs/calibration.md §5). That test is kept as a strict xfail: it fails the
+suite the day a change makes it pass, so the criterion is promoted rather than forgotten.
 """
 
 from __future__ import annotations

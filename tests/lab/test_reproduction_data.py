@@ -11,6 +11,7 @@ import pytest
 
 from lab.report import load_results, read_document
 from lab.reproduce import Plan, paper_controllers
+from lab.results import run_experiment
 
 ROOT = Path(__file__).resolve().parents[2]
 RESULTS = ROOT / "results" / "gadanho2003-20x3000000"
@@ -34,3 +35,17 @@ def test_results_file_is_this_codes_run_of_the_preset(controller: str) -> None:
     run = load_results(path)
     assert run.trials == 20 and run.periods == 60 and run.summary_periods == 10
     assert run.end_states is not None and sum(run.end_states.values()) == 20
+
+
+@pytest.mark.parametrize("controller", ["random", "alec-ii"])
+def test_results_file_holds_what_this_code_computes(controller: str) -> None:
+    """A matching spec is not enough: a code change (a start pose, a kernel) can change the
+    numbers under the same spec. Rerun the first period of trial 0 and of trial 11 (the one that
+    started inside a lamp's guard before the start-position fix) and compare bit for bit."""
+    doc = read_document(PLAN.final_path(controller))
+    exp = PLAN.experiment(controller)
+    logs, _, _ = run_experiment(exp, indices=[0, 11], stop_after_period=0)
+    for log in logs:
+        stored = dict(doc["trials"][log.index]["periods"][0])
+        stored.pop("period", None)
+        assert log.periods[0] == stored, f"{controller} trial {log.index}: re-run `make reproduce`"

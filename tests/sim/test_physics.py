@@ -11,9 +11,9 @@ from pydantic import ValidationError
 from agent.behaviours import SEEK_LIGHT, WALL_FOLLOW, behaviours_kernel, pack_behaviours
 from agent.spec import BehaviourSpec
 from sim import kernels as kn
-from sim.khepera import SENSOR_POSES, compile_world
+from sim.khepera import SENSOR_POSES, CompiledWorld, compile_world
 from sim.reference import read_sensors
-from sim.rng import seed_streams
+from sim.rng import STREAM_START, seed_streams
 from sim.spec import (
     EnergySpec,
     Rect,
@@ -21,6 +21,7 @@ from sim.spec import (
     SourceSpec,
     WorldSpec,
     default_world,
+    gadanho2003_world,
     michel_world,
 )
 from sim.world import BatchWorld
@@ -246,3 +247,51 @@ def test_bad_world_specs_are_rejected_naming_the_field(
 def test_rect_rejects_negative_size() -> None:
     with pytest.raises(ValidationError, match="positive size"):
         Rect(x0=0, y0=0, x1=0, y1=10)
+
+
+def test_the_lamp_guards_are_pockets_and_an_open_arena_has_none() -> None:
+    cw = compile_world(gadanho2003_world())
+    for lamp in gadanho2003_world().sources:  # the space around each lamp, inside its guard
+        assert kn.occupied(cw.pockets, cw.origin, 1 / cw.spec.sensors.pixel_mm, lamp.x, lamp.y)
+    assert 0 < cw.pockets.mean() < 0.1
+    assert not compile_world(OPEN).pockets.any()
+
+
+def _draw_starts(cw: CompiledWorld, pockets: np.ndarray, seeds: np.ndarray) -> np.ndarray:
+    rng = seed_streams(seeds)
+    w = cw.spec
+    return np.array(
+        [
+            kn.start_pose(
+                cw.rects,
+                cw.bitmap,
+                pockets,
+                cw.origin,
+                w.width_mm,
+                w.height_mm,
+                w.start_clearance_mm,
+                cw.params,
+                rng,
+                i,
+                STREAM_START,
+            )
+            for i in range(len(seeds))
+        ]
+    )
+
+
+def test_random_starts_avoid_the_pockets_and_are_otherwise_unchanged() -> None:
+    """ebii-no-state's trial 11 of the reproduction started inside a lamp guard and spun there for
+    3,000,000 steps. Now no start is in a pocket, and every start the old rule put outside one is
+    drawn exactly as before (the pocket test comes last), so only trapped trials change."""
+    cw = compile_world(gadanho2003_world())
+    seeds = np.arange(400, dtype=np.int64)
+    new = _draw_starts(cw, cw.pockets, seeds)
+    old = _draw_starts(cw, np.zeros_like(cw.pockets), seeds)
+    inv = 1 / cw.spec.sensors.pixel_mm
+    was_trapped = np.array([kn.occupied(cw.pockets, cw.origin, inv, x, y) for x, y, _ in old])
+    assert 5 <= was_trapped.sum() <= 60  # about 1 in 20 of the free space is inside a guard
+    assert not any(kn.occupied(cw.pockets, cw.origin, inv, x, y) for x, y, _ in new)
+    np.testing.assert_array_equal(new[~was_trapped], old[~was_trapped])
+    world = BatchWorld(gadanho2003_world(), seeds[:40])
+    np.testing.assert_array_equal(np.c_[world.x, world.y, world.a], new[:40])
