@@ -5,7 +5,7 @@ Measured with the calibrated Q-nets (η = 0.03, T = 0.05, docs/calibration.md §
 starting inside a lamp's guard: EBII against Random on energy 0.094 vs 0.043 (p = 0.002), on
 reinforcement −0.520 vs −0.567 (p = 0.0019); ALEC II against no-learning −0.571 vs −0.595
 (p = 0.0047). Issue 4 also asks that only-cognitive beat no-learning on reinforcement. In
-gadanho2003 it does not (−0.598 vs −0.595, p = 0.065, the wrong way), nor in any of fourteen
+gadanho2003 it does not (−0.598 vs −0.595, p = 0.065, the wrong way), nor in any of sixteen
 other settings tried (docs/calibration.md §5). That test is kept as a strict xfail: it fails the
 suite the day a change makes it pass, so the criterion is promoted rather than forgotten.
 """
@@ -56,8 +56,8 @@ def test_alec_ii_beats_no_learning_on_reinforcement() -> None:
 
 @pytest.mark.xfail(
     strict=True,
-    reason="issue 4 (open): energy never leaves Danger for frozen nets in gadanho2003, so version"
-    " II's rules cannot raise reinforcement (docs/calibration.md §5)",
+    reason="issue 4 (blocked): energy never leaves Danger for frozen nets in gadanho2003, so"
+    " version II's rules cannot raise reinforcement (docs/calibration.md §5)",
 )
 def test_only_cognitive_beats_no_learning_on_reinforcement() -> None:
     rules, none = last_sixth("only-cognitive"), last_sixth("no-learning")
