@@ -23,7 +23,7 @@ from typing import Final, Literal
 
 import numpy as np
 
-from lab.stats import DIFFERENT_ALPHA, FloatArray, RanovaResult, ranova, summary
+from lab.stats import DIFFERENT_ALPHA, FloatArray, RanovaResult, across_trials, ranova
 
 ALPHA: Final = 0.05
 """[DEFAULT] Significance level of the claim checks (the paper's own "same" threshold, §5.3)."""
@@ -256,7 +256,7 @@ def run_check(check: Check, runs: Mapping[str, Curves]) -> CheckResult:
     a = runs[check.a]
     if check.relation == "≈ 0":
         x = a.final(check.indicator)
-        cell = summary(x[:, None], 1) if x.size > 1 else None  # one "period" per trial
+        cell = across_trials(x) if x.size > 1 else None
         upper = cell["mean"] + cell["ci95"] if cell else float(x.mean())
         ok = upper < NEAR_ZERO
         return CheckResult(

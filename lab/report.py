@@ -32,7 +32,7 @@ from lab.paper import (
     Value,
 )
 from lab.spec import INDICATORS
-from lab.stats import FloatArray, curve_stats, summary
+from lab.stats import FloatArray, across_trials, curve_stats, summary
 
 if TYPE_CHECKING:
     from matplotlib.axes import Axes
@@ -243,10 +243,7 @@ def load_results(path: str | Path) -> Results:
 
     steps, seed = doc.get("steps"), doc.get("seed")
     trigger_rates = _per_trial(trials, "trigger_rate_per_1000", path)
-    rules = _per_trial(trials, "rules", path)
-    for i, n in enumerate(rules or ()):
-        if not n.is_integer():  # a rule count; int() would silently truncate a corrupt file
-            raise ResultsFormatError(f"{path}: trials[{i}].rules: expected a whole number, got {n}")
+    rules = _per_trial(trials, "rules", path, whole=True)
     ends = doc.get("end_states")
     end_states = (
         MappingProxyType({str(k): v for k, v in ends.items()})
@@ -268,16 +265,20 @@ def load_results(path: str | Path) -> Results:
 
 
 def _per_trial(
-    trials: Sequence[Mapping[str, Any]], key: str, path: Path
+    trials: Sequence[Mapping[str, Any]], key: str, path: Path, *, whole: bool = False
 ) -> tuple[float, ...] | None:
     """trials[i][key] of every trial as numbers, or None when no trial has the key (older files,
-    controllers without rules). A file that gives it for some trials only is malformed."""
+    controllers without rules). A file that gives it for some trials only is malformed; `whole`
+    counts must be whole numbers (int() would silently truncate a corrupt file)."""
     have = [key in t for t in trials]
     if not any(have):
         return None
     if not all(have):
         raise ResultsFormatError(f"{path}: trials[{have.index(False)}]: missing key '{key}'")
     values = tuple(_number(t[key], path, f"trials[{i}].{key}") for i, t in enumerate(trials))
+    for i, v in enumerate(values):
+        if whole and not v.is_integer():
+            raise ResultsFormatError(f"{path}: trials[{i}].{key}: expected a whole number, got {v}")
     if any(v < 0 for v in values):
         raise ResultsFormatError(f"{path}: '{key}' must not be negative")
     return values
@@ -526,7 +527,7 @@ def _mean_ci(values: Sequence[float]) -> str:
     """Per-trial values as a table cell: the same mean ± CI as the indicator cells."""
     if len(values) < 2:
         return f"{values[0]:.1f} (1 trial)"
-    cell = summary(np.asarray(values, dtype=float)[:, None], 1)  # one "period" per trial
+    cell = across_trials(values)
     return f"{cell['mean']:.1f} ± {cell['ci95']:.1f}"
 
 

@@ -133,6 +133,11 @@ def summary(
     return Summary(mean=float(per_trial.mean()), ci95=float(half), n=n)
 
 
+def across_trials(values: ArrayLike) -> Summary:
+    """The same cell for one value per trial (a rule count, a trigger rate, a final indicator)."""
+    return summary(np.asarray(values, dtype=float)[:, None], 1)
+
+
 # --- two-way layout controller × period ---------------------------------------------------------
 
 

@@ -407,9 +407,7 @@ def start_pose(
             ok = not occupied(
                 bitmap, origin, 1.0 / pix, x + r * math.cos(ang), y + r * math.sin(ang)
             )
-        if ok and occupied(pockets, origin, 1.0 / pix, x, y):
-            ok = False
-        if ok:
+        if ok and not occupied(pockets, origin, 1.0 / pix, x, y):
             a = 2.0 * math.pi * rnd(rng, i, s, 1 << 15) / 32768.0
             return x, y, a
 
