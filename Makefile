@@ -27,7 +27,7 @@ setup-system:
 
 # The demo experiment, plus the committed reproduction results (if any) as finished experiments.
 run: setup
-	.venv/bin/alec serve --demo $(foreach d,$(wildcard results/gadanho2003-*),--import $(d))
+	.venv/bin/alec serve --demo $(foreach d,$(wildcard results/gadanho2003*-*),--import $(d))
 
 lint:
 	.venv/bin/ruff check .
@@ -51,14 +51,16 @@ bench: setup
 	$(PY) -m lab.bench_stats
 	@if [ -f scripts/bench_api.py ]; then $(PY) scripts/bench_api.py; fi
 
-# The paper's Tables 3-5 and Figures 6-11 in the frozen gadanho2003 world (issue 9). Resumable:
-# finished chunks are skipped. The paper's protocol is REPRO_TRIALS=100 REPRO_STEPS=3000000;
+# The paper's Tables 3-5 and Figures 6-11 in the frozen reproduction world (gadanho2003v2, issue 20;
+# the first reproduction, in gadanho2003, stays committed as results/gadanho2003-20x3000000).
+# Resumable: finished chunks are skipped. The paper's protocol is REPRO_TRIALS=100 REPRO_STEPS=3000000;
 # the committed results use the budget below (docs/reproduction.md says why).
 REPRO_TRIALS ?= 20
 REPRO_STEPS ?= 3000000
 REPRO_JOBS ?= 2
-REPRO_DIR ?= results/gadanho2003-$(REPRO_TRIALS)x$(REPRO_STEPS)
-REPRO := .venv/bin/alec reproduce --out $(REPRO_DIR) --trials $(REPRO_TRIALS) --steps $(REPRO_STEPS)
+REPRO_WORLD ?= gadanho2003v2
+REPRO_DIR ?= results/$(REPRO_WORLD)-$(REPRO_TRIALS)x$(REPRO_STEPS)
+REPRO := .venv/bin/alec reproduce --world $(REPRO_WORLD) --out $(REPRO_DIR) --trials $(REPRO_TRIALS) --steps $(REPRO_STEPS)
 
 reproduce: setup
 	$(REPRO) --jobs $(REPRO_JOBS)

@@ -19,6 +19,8 @@ _FIELDS = (
     "forward",
     "spin",
     "avoid_threshold",
+    "avoid_still",
+    "avoid_still_below",
     "light_seen",
     "seek_commit_light",
     "light_turn_inner",
@@ -34,6 +36,8 @@ _FIELDS = (
     B_FORWARD,
     B_SPIN,
     B_AVOID,
+    B_AVOID_STILL,
+    B_AVOID_STILL_BELOW,
     B_LIGHT_SEEN,
     B_SEEK_COMMIT,
     B_LIGHT_INNER,
@@ -48,7 +52,9 @@ _FIELDS = (
 
 def pack_behaviours(b: BehaviourSpec) -> np.ndarray:
     """BehaviourSpec as the float64 array the kernel reads (indices B_*)."""
-    return np.array([getattr(b, f) for f in _FIELDS], dtype=np.float64)
+    packed = {f: getattr(b, f) for f in _FIELDS if f != "avoid_still"}
+    packed["avoid_still"] = 1.0 if b.avoid_clear == "still" else 0.0
+    return np.array([packed[f] for f in _FIELDS], dtype=np.float64)
 
 
 @njit(cache=True)
@@ -59,6 +65,8 @@ def _avoid(p: np.ndarray, q: np.ndarray) -> tuple[float, float]:
         if left >= right:
             return q[B_SPIN], -q[B_SPIN]  # obstacle on the left: spin right
         return -q[B_SPIN], q[B_SPIN]
+    if q[B_AVOID_STILL] != 0.0 and max(left, right, p[6], p[7]) <= q[B_AVOID_STILL_BELOW]:
+        return 0.0, 0.0  # clear all round: nothing left to avoid
     return q[B_FORWARD], q[B_FORWARD]
 
 
@@ -128,6 +136,8 @@ def behaviour_reference(
         left, right = max(p[0:3]), max(p[3:6])
         if max(left, right) > spec.avoid_threshold:
             return (spin, -spin) if left >= right else (-spin, spin)
+        if spec.avoid_clear == "still" and max(p[0:8]) <= spec.avoid_still_below:
+            return 0.0, 0.0
         return f, f
     if b == SEEK_LIGHT:
         k = max(range(8), key=lambda s: (light[s], -s))

@@ -85,6 +85,44 @@ def _inputs(
         out[j, 3], out[j, 4], out[j, 5] = light[i], obstacle[i], avail[i]
 
 
+@njit(cache=True)
+def _script_step(
+    t: int,
+    script: np.ndarray,
+    energy: np.ndarray,
+    energy_state: np.ndarray,
+    welfare: np.ndarray,
+    light: np.ndarray,
+    avail: np.ndarray,
+    behaviour: np.ndarray,
+) -> None:
+    """The scripted diagnostic policy (`ScriptSpec`) for every trial; `script` is packed by
+    `pack_script`."""
+    seek_below, dark_below = script[0], script[1]
+    search, otherwise, pinned, period = int(script[2]), int(script[3]), script[4], int(script[5])
+    until_target = script[6] != 0.0
+    for i in range(energy.shape[0]):
+        if avail[i] > 0.0:
+            behaviour[i] = 0  # avoid obstacles: turn the back to the releasing source
+        elif welfare[i] < pinned:  # 0: avoid obstacles, 2: wall following
+            behaviour[i] = 2 * ((t // period) % 2)
+        elif (energy_state[i] != 0) if until_target else (energy[i] < seek_below):
+            behaviour[i] = search if light[i] <= dark_below else 1  # 1: seek light
+        else:
+            behaviour[i] = otherwise
+
+
+def pack_script(spec: ControllerSpec) -> np.ndarray:
+    """ScriptSpec as the array `_script_step` reads (zeros when there is no script)."""
+    s = spec.script
+    if s is None:
+        return np.zeros(7)
+    index = BEHAVIOURS.index
+    values = [s.seek_below, s.dark_below, index(s.search), index(s.otherwise)]
+    values += [s.unstick_welfare, s.unstick_period, float(s.seek == "until_target")]
+    return np.array(values, dtype=np.float64)
+
+
 STATE_FIELDS = ("behaviour", "x_prev", "decided", "q", "bonus", "triggers", "phi_sum", "decided_at")
 
 
@@ -112,6 +150,7 @@ class BatchController:
         cog = spec.cognitive
         self.rules = RuleBank(n, cog, N_BEHAVIOURS, N_INPUTS) if cog else None
         self.bq = pack_behaviours(spec.behaviours)
+        self.script = pack_script(spec)
         self.behaviour = np.zeros(n, dtype=np.int64)
         """(N,) the running behaviour (BEHAVIOURS order)."""
         self.x_prev = np.zeros((n, N_INPUTS))
@@ -171,8 +210,20 @@ class BatchController:
                 self.out,
             )
         self.phi_sum += self.out.phi
-        # 2. decide for the trials that hit a trigger step
-        if self.out.trigger.any():
+        # 2. decide for the trials that hit a trigger step (a script decides at every step)
+        if self.spec.selector == "scripted":
+            self.triggers += self.out.trigger
+            _script_step(
+                t,
+                self.script,
+                obs.energy,
+                self.gs.state[:, 0],
+                self.gs.value[:, 1],
+                obs.light_intensity,
+                obs.availability,
+                self.behaviour,
+            )
+        elif self.out.trigger.any():
             self._decide(t, np.flatnonzero(self.out.trigger), obs)
         # 3. act: the running behaviour maps sensors to wheel speeds
         behaviours_kernel(self.behaviour, obs.prox, obs.light, self.bq, self.cmd)

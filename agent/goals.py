@@ -191,7 +191,8 @@ I_INTERVAL = 5
 I_ON_STATE_CHANGE = 6
 I_ON_ENERGY_PREDICTION = 7
 I_ON_ACTIVITY_PREDICTION = 8
-N_I = 9
+I_LIGHT_MIN_HISTORY = 9
+N_I = 10
 
 
 class GoalParams(NamedTuple):
@@ -242,6 +243,7 @@ def goal_params(goal: GoalSpec, triggers: TriggerSpec) -> GoalParams:
     i[I_ON_STATE_CHANGE] = int(triggers.on_state_change)
     i[I_ON_ENERGY_PREDICTION] = int(triggers.on_energy_prediction)
     i[I_ON_ACTIVITY_PREDICTION] = int(triggers.on_activity_prediction)
+    i[I_LIGHT_MIN_HISTORY] = goal.light_min_history
     f.flags.writeable = False
     i.flags.writeable = False
     return GoalParams(f, i)
@@ -527,9 +529,11 @@ def _goal_kernel(
         # 4. Significance (footnote 3) and predictions (Eq. 10, §5.2).
         x_l = light[i]
         x_a = avail[i]
-        dir_l = _significant(
-            x_l, sig_sum[i, LIGHT], sig_sumsq[i, LIGHT], sig_count[i, LIGHT], tol, xi
-        )
+        dir_l = 0
+        if sig_count[i, LIGHT] >= ip[I_LIGHT_MIN_HISTORY]:
+            dir_l = _significant(
+                x_l, sig_sum[i, LIGHT], sig_sumsq[i, LIGHT], sig_count[i, LIGHT], tol, xi
+            )
         dir_a = _significant(
             x_a,
             sig_sum[i, AVAILABILITY],
@@ -840,7 +844,9 @@ class GoalReference:
         self.dist = d
 
         # 4. Significance and predictions.
-        dir_l = self.significant(LIGHT, light)
+        dir_l = (
+            self.significant(LIGHT, light) if self.sig_count[LIGHT] >= g.light_min_history else 0
+        )
         dir_a = self.significant(AVAILABILITY, avail)
         events |= EV_LIGHT_SIGNIFICANT if dir_l else 0
         events |= EV_AVAIL_SIGNIFICANT if dir_a else 0

@@ -9,7 +9,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any
 
-from agent.spec import CognitiveSpec, ControllerSpec, GoalSpec, QNetSpec, TriggerSpec
+from agent.spec import CognitiveSpec, ControllerSpec, GoalSpec, QNetSpec, ScriptSpec, TriggerSpec
 
 
 @dataclass(frozen=True)
@@ -20,6 +20,8 @@ class Preset:
     description: str
     paper_ref: str
     spec: ControllerSpec
+    diagnostic: bool = False
+    """A probe of the world (docs/calibration.md), not a controller of the paper."""
 
 
 def _merge(base: dict[str, Any], update: dict[str, Any]) -> dict[str, Any]:
@@ -191,9 +193,35 @@ _TABLE: list[tuple[str, str, str, ControllerSpec]] = [
     ),
 ]
 
+SCRIPTED = ControllerSpec(
+    name="scripted",
+    selector="scripted",
+    qnet=None,
+    script=ScriptSpec(),
+    triggers=TriggerSpec(mode="interval", interval=1),
+)
+_DIAGNOSTICS: list[tuple[str, str, ControllerSpec]] = [
+    (
+        "scripted",
+        "DIAGNOSTIC, not from the paper: seeks light while energy is below 0.7, avoids obstacles"
+        " (turns its back) while a nearby source releases, frees itself when pinned, and rests"
+        " (avoid obstacles, still in the open) otherwise",
+        SCRIPTED,
+    ),
+    (
+        "scripted-search",
+        "DIAGNOSTIC, not from the paper: as scripted, but wall following when hungry and no"
+        " light is in sight (a tour of the arena instead of a straight search)",
+        _derive(SCRIPTED, "scripted-search", script={"search": "wall_following"}),
+    ),
+]
+
 PRESETS: dict[str, Preset] = {
     name: Preset(name=name, description=desc, paper_ref=ref, spec=spec)
     for name, desc, ref, spec in _TABLE
+} | {
+    name: Preset(name, desc, "diagnostic (not in the paper)", spec, diagnostic=True)
+    for name, desc, spec in _DIAGNOSTICS
 }
 
 

@@ -210,6 +210,11 @@ class GoalSpec(Frozen):
     """[PAPER fn 3] a change must exceed this absolute tolerance."""
     significance_sd: Annotated[float, Field(ge=0, le=100)] = 2.5
     """[PAPER fn 3] and this many standard deviations of the values since the last trigger."""
+    light_min_history: Annotated[int, Field(ge=1, le=1_000_000)] = 1
+    """[DEFAULT D13] footnote 3's test of the light intensity needs at least this many values
+    recorded since the last trigger. With 1 (the first calibration) the value right after a
+    trigger is tested against a single value with no spread, so near a lamp every small change
+    of I_l passes, and light predictions re-trigger every few steps."""
     light_prediction_min: Unit = 0.4
     """[PAPER §5.2] a light prediction needs light intensity above this."""
     no_progress_interval: Annotated[int, Field(ge=1, le=1_000_000)] = 50
@@ -327,10 +332,24 @@ class BehaviourSpec(Frozen):
 
     forward: Speed = 10
     """[DEFAULT D3] straight-ahead wheel speed of every behaviour."""
-    spin: Speed = 8
-    """[DEFAULT D3] wheel speed magnitude of an on-the-spot turn."""
+    spin: Speed = 10
+    """[DEFAULT D3] wheel speed magnitude of an on-the-spot turn: 10, Michel's motor limit
+    [SRC manual], turns 0.2 rad per step, 180° in 16 steps. The first calibration's 8 needed
+    about 20 steps before the back faced a lamp, half a release window (docs/calibration.md §6)."""
     avoid_threshold: Unit = 0.30
     """[DEFAULT D3] avoid obstacles turns away when max(L, R) of the front sensors exceeds this."""
+    avoid_clear: Literal["forward", "still"] = "still"
+    """[DEFAULT D3] what avoid obstacles does once nothing is in front. 'forward' drives straight
+    on (the first calibration: the rear sensors then saw the lamp for a few steps only).
+    'still' (docs/calibration.md §6) drives on only while some sensor still sees an
+    obstacle above `avoid_still_below` (backing off from it) and then stands still: it avoids
+    obstacles and nothing else, so a robot that turned its back to a source stays in its light."""
+    avoid_still_below: Unit = 0.05
+    """[DEFAULT D3] with `avoid_clear` 'still': stand still once no sensor reads more than this
+    (above Michel's noise floor of 6/1023). A contact between two sensors' directions (a guard's
+    corner at 135°) reads only faintly: with 0.2 the scripted policy stopped closer to the lamp
+    and charged more (energy 0.71 against 0.63), but EBII stood still touching guards and
+    collided in 15 % of its steps against 4.5 % (docs/calibration.md §6)."""
     light_seen: Unit = 0.1
     """[DEFAULT D3] seek light wanders straight ahead when no sensor sees more light than this.
     The spec's 0.05 lies inside Michel's ±5 % light noise (±25/450 = 0.056 in the dark), where
@@ -353,8 +372,11 @@ class BehaviourSpec(Frozen):
     """[DEFAULT D3] above this the wall is near: veer left."""
     wall_search_inner: Speed = 5
     """[DEFAULT D3] inner wheel speed while curving right to find a wall."""
-    wall_veer_inner: Speed = 7
-    """[DEFAULT D3] inner wheel speed while veering toward or away from the wall."""
+    wall_veer_inner: Speed = 5
+    """[DEFAULT D3] inner wheel speed while veering toward or away from the wall. The first
+    calibration's 7 turned too gently to keep off the wall: wall following alone collided in 19 %
+    of its steps (5 % with 5), and Random in 12 % against the paper's 3.74 %
+    (docs/calibration.md §6); it still sometimes hits a wall head-on and stays (paper §5.2)."""
 
     @model_validator(mode="after")
     def _bands(self) -> Self:
@@ -363,13 +385,48 @@ class BehaviourSpec(Frozen):
         return self
 
 
+Behaviour = Literal["avoid_obstacles", "seek_light", "wall_following"]
+
+
+class ScriptSpec(Frozen):
+    """A scripted diagnostic policy (not a controller of the paper): it probes what the world
+    offers a robot that does the right thing, the reference the world is calibrated against
+    (docs/calibration.md). Every step: while a nearby source is releasing (I_a = 1) avoid
+    obstacles, which turns the back to the source; else try to get free when pinned against
+    an obstacle; else seek light when energy is low; else `otherwise`."""
+
+    seek: Literal["below", "until_target"] = "below"
+    """[DEFAULT] when it is hungry: 'below' while energy is below `seek_below`; 'until_target'
+    from the moment energy leaves its Target state (below 0.6, Table 2) until it is back
+    (0.9), the goal system's own hysteresis, so that one visit fills the battery."""
+    seek_below: Unit = 0.7
+    """[DEFAULT] with `seek` 'below': seek light while energy is below this."""
+    search: Behaviour = "seek_light"
+    """[DEFAULT] what it does with low energy when no light is seen (I_l ≤ `dark_below`):
+    seek light wanders straight ahead; wall following tours the arena."""
+    dark_below: Unit = 0.1
+    """[DEFAULT] light intensity I_l at or below which no source is in sight."""
+    otherwise: Behaviour = "avoid_obstacles"
+    """[DEFAULT] what it does with enough energy: avoid obstacles stands still in the open, which
+    spends the least energy and wastes no release (wall following bumps sources it does not need:
+    energy 0.62 against 0.74, docs/calibration.md §6)."""
+    unstick_welfare: Unit = 0.1
+    """[DEFAULT] below this welfare (three or more bumps in a row) the robot is pinned: seek
+    light held against a wall by Michel's no-slide rule never frees itself, and avoid
+    obstacles stands still when the contact is where no sensor looks (a guard's corner)."""
+    unstick_period: Annotated[int, Field(ge=1, le=10_000)] = 25
+    """[DEFAULT] while pinned it alternates avoid obstacles and wall following in blocks of this
+    many steps (each frees the robot from where the other is stuck)."""
+
+
 class ControllerSpec(Frozen):
     """One controller. Variants are data; see `agent/presets.py`."""
 
     name: str = "custom"
     """A label; presets set their own name."""
-    selector: Literal["boltzmann", "random"] = "boltzmann"
-    """'boltzmann' selects by Q-values (+ rule bonus); 'random' uniformly (Random, fn 6)."""
+    selector: Literal["boltzmann", "random", "scripted"] = "boltzmann"
+    """'boltzmann' selects by Q-values (+ rule bonus); 'random' uniformly (Random, fn 6);
+    'scripted' follows `script` every step (a diagnostic, not a controller of the paper)."""
     goal: GoalSpec = GoalSpec()
     triggers: TriggerSpec = TriggerSpec()
     qnet: QNetSpec | None = QNetSpec()
@@ -378,6 +435,8 @@ class ControllerSpec(Frozen):
     """The cognitive system (ALEC); null for EB, EBII and Random."""
     behaviours: BehaviourSpec = BehaviourSpec()
     """The behaviours the controller switches between (the same for every preset)."""
+    script: ScriptSpec | None = None
+    """The scripted policy; required when selector is 'scripted', null otherwise."""
 
     @model_validator(mode="after")
     def _coherent(self) -> Self:
@@ -387,6 +446,10 @@ class ControllerSpec(Frozen):
             raise ValueError("cognitive: must be null when selector is 'random'")
         if self.selector == "boltzmann" and self.qnet is None:
             raise ValueError("qnet: required when selector is 'boltzmann'")
+        if self.selector == "scripted" and (self.qnet is not None or self.cognitive is not None):
+            raise ValueError("qnet, cognitive: must be null when selector is 'scripted'")
+        if (self.selector == "scripted") != (self.script is not None):
+            raise ValueError("script: required when selector is 'scripted', null otherwise")
         t = self.triggers
         if t.mode == "events" and not (
             t.on_state_change or t.on_energy_prediction or t.on_activity_prediction

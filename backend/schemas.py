@@ -15,7 +15,7 @@ from pydantic.config import JsonDict
 from agent.presets import PRESETS
 from agent.spec import ControllerSpec
 from lab.spec import ExperimentSpec
-from sim.spec import WorldSpec
+from sim.spec import DEFAULT_WORLD, WorldSpec
 
 Status = Literal["queued", "running", "completed", "failed", "cancelled"]
 TrialStatus = Literal["queued", "running", "completed", "failed", "cancelled"]
@@ -83,7 +83,7 @@ _CREATE_EXAMPLE: JsonDict = {
     "steps": 100_000,
     "period": 5_000,
     "seed": 0,
-    "world": "default",
+    "world": DEFAULT_WORLD,
     "name": "EBII smoke test",
 }
 
@@ -120,7 +120,8 @@ class ExperimentCreate(BaseModel):
     controller: ControllerSpec | None = None
     """A full controller spec (omitted fields take their defaults); give this or `preset`."""
     world: SkipValidation[WorldSpec | str | None] = None
-    """A WorldSpec object or a world preset name ('default', 'michel'); default: 'default'."""
+    """A WorldSpec object or a world preset name (`GET /api/presets` lists them); default: the
+    calibrated reproduction world, 'gadanho2003v2'."""
     trials: Annotated[int | None, Field(ge=1, le=10_000)] = None
     """Independent trials (default 100)."""
     steps: Annotated[int | None, Field(ge=1, le=100_000_000)] = None

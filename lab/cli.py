@@ -25,7 +25,7 @@ from lab.cli_errors import fail, validation_message
 from lab.results import document, run_experiment
 from lab.runner import pack_arrays, unpack_arrays
 from lab.spec import INDICATORS, ExperimentSpec
-from sim.spec import WorldSpec, world_preset
+from sim.spec import DEFAULT_WORLD, WorldSpec, world_preset
 
 app = typer.Typer(
     help="ALEC Lab: reproduce and extend Gadanho's ALEC (JMLR 2003) robot-learning experiments.",
@@ -123,7 +123,7 @@ def run(
     ] = None,
     world: Annotated[
         str, typer.Option(help="World preset name or WorldSpec JSON file.")
-    ] = "default",
+    ] = DEFAULT_WORLD,
     trials: Annotated[int, typer.Option(help="Trials (paper: 100).")] = 100,
     steps: Annotated[int, typer.Option(help="Steps per trial (paper: 3,000,000).")] = 3_000_000,
     period: Annotated[int, typer.Option(help="Steps per period (paper: 50,000).")] = 50_000,

@@ -1,4 +1,4 @@
-"""`alec reproduce`: run every controller of the paper's tables in the `gadanho2003` world."""
+"""`alec reproduce`: run every controller of the paper's tables in a frozen world."""
 
 from __future__ import annotations
 
@@ -11,7 +11,8 @@ from pydantic import ValidationError
 
 from agent.presets import PRESETS
 from lab.cli_errors import fail, validation_message
-from lab.reproduce import Plan, ReproductionError, paper_controllers, reproduce
+from lab.reproduce import REPRODUCTION_WORLD, Plan, ReproductionError, paper_controllers, reproduce
+from sim.spec import WORLD_PRESETS
 
 
 def _controllers(only: str | None) -> tuple[str, ...]:
@@ -26,8 +27,11 @@ def _controllers(only: str | None) -> tuple[str, ...]:
 
 def reproduce_cmd(
     out: Annotated[Path, typer.Option("--out", help="Directory for the results files.")] = Path(
-        "results/gadanho2003"
+        f"results/{REPRODUCTION_WORLD}"
     ),
+    world: Annotated[
+        str, typer.Option(help="World preset (default: the calibrated reproduction world).")
+    ] = REPRODUCTION_WORLD,
     trials: Annotated[int, typer.Option(help="Trials per controller (paper: 100).")] = 100,
     steps: Annotated[int, typer.Option(help="Steps per trial (paper: 3,000,000).")] = 3_000_000,
     period: Annotated[int, typer.Option(help="Steps per period (paper: 50,000).")] = 50_000,
@@ -46,7 +50,9 @@ def reproduce_cmd(
         fail("--chunk: must be at least 1")
     if jobs < 1:
         fail("--jobs: must be at least 1")
-    plan = Plan(out, _controllers(only), trials, steps, period, seed, chunk)
+    if world not in WORLD_PRESETS:
+        fail(f"--world: unknown world {world!r}; known: {', '.join(sorted(WORLD_PRESETS))}")
+    plan = Plan(out, _controllers(only), trials, steps, period, seed, chunk, world)
     try:
         plan.experiment(plan.controllers[0])  # validates trials/steps/period once, up front
         if list_only:

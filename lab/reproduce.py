@@ -1,5 +1,6 @@
-"""`alec reproduce`: every controller of the paper's Tables 3–5 in the frozen `gadanho2003`
-world, resumable, in parallel processes, one compact results file per controller.
+"""`alec reproduce`: every controller of the paper's Tables 3–5 in a frozen world (by default
+`sim.spec.DEFAULT_WORLD`), resumable, in parallel processes, one compact results file per
+controller.
 
 Layout under the output directory:
 
@@ -31,10 +32,11 @@ from lab.paper import TABLES
 from lab.report import ResultsFormatError, read_document
 from lab.results import TrialLog, document, run_experiment
 from lab.spec import ExperimentSpec
-from sim.spec import world_preset
+from sim.spec import DEFAULT_WORLD, world_preset
 
-REPRODUCTION_WORLD: Final = "gadanho2003"
-"""The frozen world every reproduction run uses (docs/calibration.md)."""
+REPRODUCTION_WORLD: Final = DEFAULT_WORLD
+"""The frozen world `make reproduce` uses (docs/calibration.md §6). The first reproduction, in
+`gadanho2003`, is kept as committed results (results/gadanho2003-20x3000000)."""
 RESULTS_SUFFIX: Final = ".json.gz"
 
 
@@ -61,11 +63,12 @@ class Plan:
     period: int = 50_000
     seed: int = 2003
     chunk: int = 20
+    world: str = REPRODUCTION_WORLD
 
     def experiment(self, controller: str) -> ExperimentSpec:
         return ExperimentSpec(
             controller=get_preset(controller),
-            world=world_preset(REPRODUCTION_WORLD),
+            world=world_preset(self.world),
             trials=self.trials,
             steps=self.steps,
             period=self.period,

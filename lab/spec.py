@@ -8,7 +8,7 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from agent.spec import ControllerSpec
-from sim.spec import WorldSpec, default_world
+from sim.spec import DEFAULT_WORLD, WorldSpec, world_preset
 
 INDICATORS = ("reinforcement", "energy", "distance", "collisions")
 """The paper's four per-period indicators (§5.3), in report order."""
@@ -21,8 +21,9 @@ class ExperimentSpec(BaseModel):
 
     controller: ControllerSpec
     """The controller configuration."""
-    world: WorldSpec = Field(default_factory=default_world)
-    """The world configuration (spec §3.3 by default)."""
+    world: WorldSpec = Field(default_factory=lambda: world_preset(DEFAULT_WORLD))
+    """The world configuration (the calibrated reproduction world, `sim.spec.DEFAULT_WORLD`,
+    by default)."""
     trials: Annotated[int, Field(ge=1, le=10_000)] = 100
     """[PAPER §5.3] independent trials, each a new robot at a random start pose."""
     steps: Annotated[int, Field(ge=1, le=100_000_000)] = 3_000_000

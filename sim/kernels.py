@@ -20,6 +20,7 @@ from sim.khepera import (
     P_CLEAN_GAP,
     P_CONTACT_MARGIN,
     P_DIR_NOISE_STEPS,
+    P_FACING_COS,
     P_FRONTAL_COS,
     P_GAIN,
     P_LIGHT_APERTURE,
@@ -31,6 +32,7 @@ from sim.khepera import (
     P_MAX_SPEED,
     P_MM_PER_UNIT,
     P_MOTOR_USE,
+    P_NEW_HIT,
     P_PIXEL_MM,
     P_PROBE_CLEARANCE,
     P_PROX_FLOOR,
@@ -229,6 +231,7 @@ def sense_kernel(
 def sources_step(
     x: np.ndarray,
     y: np.ndarray,
+    a: np.ndarray,
     bump: np.ndarray,
     lamps: np.ndarray,
     src: np.ndarray,
@@ -236,9 +239,12 @@ def sources_step(
 ) -> None:
     """Start release windows on bumps near idle lit lamps; recover exhausted sources.
 
-    src (N, L, 4) holds per source: lamp on, window steps left, releases left, recovery left."""
+    src (N, L, 4) holds per source: lamp on, window steps left, releases left, recovery left.
+    A window left at −1 (`release_needs_new_hit`) waits for a step without BUMP before the
+    source takes a new hit."""
     radius2 = params[P_RELEASE_RADIUS] ** 2
     window = int(params[P_RELEASE_WINDOW])
+    facing = params[P_FACING_COS]
     for i in range(x.shape[0]):
         for j in range(lamps.shape[0]):
             s = src[i, j]
@@ -247,9 +253,16 @@ def sources_step(
                 if s[SRC_RECOVER] <= 0:
                     s[SRC_ON] = 1
                     s[SRC_RELEASES] = int(params[P_RELEASES])
+                    s[SRC_WINDOW] = 0
+            elif s[SRC_WINDOW] < 0:
+                if not bump[i]:
+                    s[SRC_WINDOW] = 0  # the robot left the obstacle: the next hit counts
             elif s[SRC_WINDOW] == 0 and bump[i]:
-                dx, dy = x[i] - lamps[j, 0], y[i] - lamps[j, 1]
-                if dx * dx + dy * dy <= radius2:
+                dx, dy = lamps[j, 0] - x[i], lamps[j, 1] - y[i]
+                d2 = dx * dx + dy * dy
+                # cos of the lamp's bearing off the heading (cos α, −sin α), Y down
+                ahead = (dx * math.cos(a[i]) - dy * math.sin(a[i])) / max(math.sqrt(d2), 1e-12)
+                if d2 <= radius2 and (facing <= -1.0 or ahead >= facing):
                     s[SRC_WINDOW] = window
 
 
@@ -272,6 +285,7 @@ def energy_step(
     g, thr = params[P_GAIN], params[P_REAR_THRESHOLD]
     avail_r2 = params[P_AVAILABILITY_RADIUS] ** 2
     recovery = int(params[P_RECOVERY_STEPS])
+    rearm = -1 if params[P_NEW_HIT] != 0.0 else 0
     for i in range(x.shape[0]):
         e = energy[i] - (base + motor * (abs(cmd[i, 0]) + abs(cmd[i, 1])) / full)
         avail[i] = 0.0
@@ -285,6 +299,7 @@ def energy_step(
                 avail[i] = 1.0
             s[SRC_WINDOW] -= 1
             if s[SRC_WINDOW] == 0:
+                s[SRC_WINDOW] = rearm
                 s[SRC_RELEASES] -= 1
                 if s[SRC_RELEASES] <= 0:  # exhausted: the lamp goes dark, a plain obstacle
                     s[SRC_ON] = 0

@@ -113,6 +113,8 @@ PARAM_NAMES = (
     "frontal_cos",
     "probe_clearance",
     "clean_gap",
+    "new_hit",
+    "facing_cos",
 )
 (
     P_RADIUS,
@@ -145,6 +147,8 @@ PARAM_NAMES = (
     P_FRONTAL_COS,
     P_PROBE_CLEARANCE,
     P_CLEAN_GAP,
+    P_NEW_HIT,
+    P_FACING_COS,
 ) = range(len(PARAM_NAMES))
 """Index of each packed parameter (plain ints: numba reads them as compile-time constants)."""
 
@@ -190,6 +194,8 @@ def pack_params(w: WorldSpec) -> np.ndarray:
         # A contact step ending with the edge this far from every wall leaves no pymunk
         # arbiter: its circle is skin_mm larger and a contact needs an overlap.
         "clean_gap": ph.skin_mm + ph.collision_slop_mm + 0.5,
+        "new_hit": 1.0 if e.release_needs_new_hit else 0.0,
+        "facing_cos": math.cos(e.release_facing_rad),
     }
     return np.array([values[n] for n in PARAM_NAMES], dtype=np.float64)
 

@@ -10,6 +10,7 @@ heading vector (cos α, −sin α), so α grows when the robot turns left (spec 
 
 from __future__ import annotations
 
+import json
 import math
 from pathlib import Path
 from typing import Annotated, Self
@@ -162,6 +163,16 @@ class EnergySpec(Frozen):
     longer than the robot needs to waste the energy of one source)."""
     availability_radius_mm: PositiveMM = 250.0
     """[DEFAULT D5] I_a = 1 while a source this close to the robot is in its release window."""
+    release_facing_rad: Annotated[float, Field(gt=0, le=math.pi)] = math.pi
+    """[DEFAULT D9] a bump starts a release only while the lamp lies within this angle of the
+    robot's heading: the robot must bump *into* the source ([PAPER §5.1] "the robot has to bump
+    into it"), not brush its guard sideways or back into it. π (the first calibration): any
+    bump within the release radius counts."""
+    release_needs_new_hit: bool = False
+    """[DEFAULT D9] a release starts only on a new hit: after a window ends, the source waits
+    for a step without BUMP before a bump can start the next one. [PAPER §5.1] "for more energy
+    it must restart the whole process by hitting the light again"; without it (False, the first
+    calibration) a robot pinned against a guard chains all the windows back to back."""
 
 
 class WorldSpec(Frozen):
@@ -284,17 +295,47 @@ def michel_world() -> WorldSpec:
 
 
 GADANHO2003_FILE = Path(__file__).with_name("gadanho2003.json")
-"""The frozen reproduction world, as data: later changes to the defaults above cannot reach it."""
+"""The first calibration's world, as data: later changes to the defaults above cannot reach it."""
+GADANHO2003V2_FILE = Path(__file__).with_name("gadanho2003v2.json")
+"""The second calibration's world (docs/calibration.md §6), the default of every command."""
+
+GADANHO2003_ADDED: dict[str, dict[str, object]] = {
+    "energy": {"release_facing_rad": math.pi, "release_needs_new_hit": False}
+}
+"""Fields added to WorldSpec after `gadanho2003` was frozen, with the values that mean what the
+frozen file meant (any bump counts, releases chain without a new hit). Their defaults are the
+same values; stating them here keeps the frozen world frozen if a default ever changes."""
+
+
+def _frozen(path: Path, added: dict[str, dict[str, object]] | None = None) -> WorldSpec:
+    data = json.loads(path.read_text(encoding="utf-8"))
+    for block, values in (added or {}).items():
+        data[block] = {**values, **data[block]}
+    return WorldSpec.model_validate(data)
 
 
 def gadanho2003_world() -> WorldSpec:
-    """The world of the reproduction (docs/calibration.md, docs/reproduction.md): the default
-    arena with the parameters calibrated in docs/calibration.md, frozen on 2026-12-12.
+    """The world of the first reproduction (docs/calibration.md §1–5): the default arena with the
+    parameters calibrated then, frozen on 2026-12-12, in which every learner starved.
     `tests/sim/test_world_presets.py` fails if the file or its meaning changes."""
-    return WorldSpec.model_validate_json(GADANHO2003_FILE.read_text(encoding="utf-8"))
+    return _frozen(GADANHO2003_FILE, GADANHO2003_ADDED)
 
 
-WORLD_PRESETS = {"default": default_world, "michel": michel_world, "gadanho2003": gadanho2003_world}
+def gadanho2003v2_world() -> WorldSpec:
+    """The world of the second calibration (docs/calibration.md §6), frozen on 2026-12-17: a
+    release needs a new hit bumped into the source, sources give five releases and recover in
+    8,000 steps, half the first calibration's consumption. Checksum-pinned like `gadanho2003`."""
+    return _frozen(GADANHO2003V2_FILE)
+
+
+WORLD_PRESETS = {
+    "default": default_world,
+    "michel": michel_world,
+    "gadanho2003": gadanho2003_world,
+    "gadanho2003v2": gadanho2003v2_world,
+}
+DEFAULT_WORLD = "gadanho2003v2"
+"""The world `alec run`, the dashboard's form, the API and `make reproduce` use unless told."""
 
 
 def world_preset(name: str) -> WorldSpec:

@@ -90,7 +90,7 @@ class BatchWorld:
         """Sources react to last step's bump, sensors read the current pose, energy is used and
         gained (spec §9.1 steps 1–2)."""
         cw, o = self.cw, self.obs
-        kn.sources_step(self.x, self.y, self.bump, cw.lamps, self.src, cw.params)
+        kn.sources_step(self.x, self.y, self.a, self.bump, cw.lamps, self.src, cw.params)
         kn.sense_kernel(
             self.x,
             self.y,

@@ -8,7 +8,14 @@ import numpy as np
 import pytest
 from pydantic import ValidationError
 
-from agent.behaviours import SEEK_LIGHT, WALL_FOLLOW, behaviours_kernel, pack_behaviours
+from agent.behaviours import (
+    AVOID,
+    SEEK_LIGHT,
+    WALL_FOLLOW,
+    behaviour_reference,
+    behaviours_kernel,
+    pack_behaviours,
+)
 from agent.spec import BehaviourSpec
 from sim import kernels as kn
 from sim.khepera import SENSOR_POSES, CompiledWorld, compile_world
@@ -295,3 +302,65 @@ def test_random_starts_avoid_the_pockets_and_are_otherwise_unchanged() -> None:
     np.testing.assert_array_equal(new[~was_trapped], old[~was_trapped])
     world = BatchWorld(gadanho2003_world(), seeds[:40])
     np.testing.assert_array_equal(np.c_[world.x, world.y, world.a], new[:40])
+
+
+def _against_guard_a(energy: EnergySpec, heading: float) -> BatchWorld:
+    """A robot touching source A's guard from the east, 117.5 mm from its lamp."""
+    spec = default_world().model_copy(update={"energy": energy})
+    w = BatchWorld(spec, np.arange(1))
+    w.x[0], w.y[0], w.a[0] = 187.5, 70.0, heading
+    return w
+
+
+def _window_starts(w: BatchWorld, bumps: list[bool]) -> int:
+    starts, before = 0, 0
+    for b in bumps:
+        w.bump[0] = b
+        w.sense()
+        now = int(w.src[0, 0, kn.SRC_WINDOW])
+        starts += now > 0 and before <= 0
+        before = now
+    return starts
+
+
+def test_a_release_needs_a_new_hit_when_the_world_says_so() -> None:
+    """[PAPER §5.1] 'to receive further energy, the robot has to restart the whole process by
+    hitting the light again': pinned against the guard it gets one window, not one per window."""
+    pinned = [True] * 40
+    chained = EnergySpec(releases=5, release_window=5)
+    assert _window_starts(_against_guard_a(chained, math.pi), pinned) > 1
+    new_hit = chained.model_copy(update={"release_needs_new_hit": True})
+    assert _window_starts(_against_guard_a(new_hit, math.pi), pinned) == 1
+    leave_and_return = [True] + [False] * 8 + [True] * 10
+    assert _window_starts(_against_guard_a(new_hit, math.pi), leave_and_return) == 2
+
+
+def test_a_release_needs_a_bump_into_the_source_when_the_world_says_so() -> None:
+    """Facing west (α = π) the lamp at (70, 70) is straight ahead; facing east it is behind."""
+    facing = EnergySpec(release_facing_rad=math.pi / 4)
+    assert _window_starts(_against_guard_a(facing, math.pi), [True]) == 1
+    assert _window_starts(_against_guard_a(facing, 0.0), [True]) == 0
+    anyway = EnergySpec()  # the first calibration: any bump near the lamp counts
+    assert _window_starts(_against_guard_a(anyway, 0.0), [True]) == 1
+
+
+@pytest.mark.parametrize(
+    ("prox", "expected"),
+    [
+        ([0.0] * 8, (0.0, 0.0)),  # nothing sensed: stand still
+        ([0.0] * 6 + [0.5, 0.0], (10.0, 10.0)),  # an obstacle behind: drive away from it
+        ([0.0, 0.0, 0.9, 0.9, 0.0, 0.0, 0.0, 0.0], (10.0, -10.0)),  # in front: spin away
+    ],
+    ids=["clear", "behind", "ahead"],
+)
+def test_avoid_obstacles_stands_still_once_clear(
+    prox: list[float], expected: tuple[float, float]
+) -> None:
+    spec = BehaviourSpec(avoid_clear="still")
+    cmd = np.zeros((1, 2))
+    behaviours_kernel(
+        np.array([AVOID]), np.array([prox]), np.zeros((1, 8)), pack_behaviours(spec), cmd
+    )
+    assert tuple(cmd[0]) == expected == behaviour_reference(AVOID, prox, [0.0] * 8, spec)
+    forward = BehaviourSpec(avoid_clear="forward")
+    assert behaviour_reference(AVOID, [0.0] * 8, [0.0] * 8, forward) == (10.0, 10.0)

@@ -1,29 +1,66 @@
-"""The `gadanho2003` world is frozen: the reproduction's numbers are only comparable if it never
-changes (issue 9, docs/calibration.md)."""
+"""The frozen worlds never change: a reproduction's numbers are only comparable if its world
+stays what it was (issue 9, issue 20, docs/calibration.md)."""
 
 from __future__ import annotations
 
 import hashlib
 import json
+import math
+from pathlib import Path
 
 import pytest
 
-from sim.spec import GADANHO2003_FILE, WORLD_PRESETS, default_world, world_preset
+from sim.spec import (
+    DEFAULT_WORLD,
+    GADANHO2003_ADDED,
+    GADANHO2003_FILE,
+    GADANHO2003V2_FILE,
+    WORLD_PRESETS,
+    EnergySpec,
+    default_world,
+    world_preset,
+)
 
-FROZEN_SHA256 = "f7c249e8f5bdf66a8f9d6b6d55cd3e8cc51268605cf3ff9a3e85d93d0831012d"
+FROZEN = {
+    GADANHO2003_FILE: "f7c249e8f5bdf66a8f9d6b6d55cd3e8cc51268605cf3ff9a3e85d93d0831012d",
+    GADANHO2003V2_FILE: "f95bfa852d40656aec741a0e3cadf4a5e1c65559b99dd441160fc56ef9433473",
+}
 
 
-def test_gadanho2003_file_is_unchanged() -> None:
-    digest = hashlib.sha256(GADANHO2003_FILE.read_bytes()).hexdigest()
-    assert digest == FROZEN_SHA256, "sim/gadanho2003.json is frozen; make a new world instead"
+@pytest.mark.parametrize("path", list(FROZEN), ids=lambda p: p.name)
+def test_frozen_world_file_is_unchanged(path: Path) -> None:
+    digest = hashlib.sha256(path.read_bytes()).hexdigest()
+    assert digest == FROZEN[path], f"{path.name} is frozen; make a new world instead"
+
+
+def test_gadanho2003v2_means_what_the_file_says() -> None:
+    """Every field is stored: a field added to WorldSpec later, with a default, would make the
+    dump differ from the file and fail here instead of silently changing the frozen world."""
+    world = world_preset("gadanho2003v2")
+    assert world.model_dump(mode="json") == json.loads(GADANHO2003V2_FILE.read_text())
 
 
 def test_gadanho2003_means_what_the_file_says() -> None:
-    """Every field is stored: a field added to WorldSpec later, with a default, would make the
-    dump differ from the file and fail here instead of silently changing the frozen world."""
-    world = world_preset("gadanho2003")
-    assert world.model_dump(mode="json") == json.loads(GADANHO2003_FILE.read_text())
-    assert world.name == "gadanho2003"
+    """The first world's file predates some fields; they take the values that reproduce it
+    (`GADANHO2003_ADDED`), and nothing else may be missing from the file."""
+    dump = world_preset("gadanho2003").model_dump(mode="json")
+    stored = json.loads(GADANHO2003_FILE.read_text())
+    for block, values in GADANHO2003_ADDED.items():
+        for key, value in values.items():
+            assert dump[block].pop(key) == value
+    assert dump == stored
+    assert dump["name"] == "gadanho2003"
+
+
+def test_fields_added_after_the_first_freeze_default_to_its_meaning() -> None:
+    """A spec written before the fields existed (a stored experiment, a results file) means
+    what it meant: any bump counts and releases need no new hit."""
+    energy = EnergySpec()
+    assert energy.release_facing_rad == math.pi
+    assert energy.release_needs_new_hit is False
+    assert {
+        "energy": {"release_facing_rad": math.pi, "release_needs_new_hit": False}
+    } == GADANHO2003_ADDED
 
 
 def test_gadanho2003_holds_the_calibrated_energy_values() -> None:
@@ -31,8 +68,14 @@ def test_gadanho2003_holds_the_calibrated_energy_values() -> None:
     assert (energy.gain, energy.rear_threshold) == (0.05, 0.2)  # docs/calibration.md step 3
 
 
+def test_the_default_world_is_the_second_calibration() -> None:
+    assert DEFAULT_WORLD == "gadanho2003v2"
+    energy = world_preset(DEFAULT_WORLD).energy
+    assert energy.release_needs_new_hit and energy.release_facing_rad < math.pi
+
+
 def test_world_presets_are_listed_and_unknown_names_explained() -> None:
-    assert {"default", "michel", "gadanho2003"} <= set(WORLD_PRESETS)
+    assert {"default", "michel", "gadanho2003", "gadanho2003v2"} <= set(WORLD_PRESETS)
     assert world_preset("default") == default_world()
     with pytest.raises(KeyError, match="unknown world 'nope'; known: default, gadanho2003"):
         world_preset("nope")
