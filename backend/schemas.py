@@ -397,7 +397,7 @@ class CheckpointsPublic(BaseModel):
 
 
 class PresetPublic(BaseModel):
-    """A named controller of the paper."""
+    """A named controller of the paper, or a diagnostic probe of the world."""
 
     model_config = _config(
         {
@@ -413,7 +413,9 @@ class PresetPublic(BaseModel):
     description: str
     """What it is."""
     paper_ref: str
-    """The paper table and row it reproduces."""
+    """The paper table and row it reproduces ('diagnostic (not in the paper)' for probes)."""
+    diagnostic: bool = False
+    """A scripted probe of the world (docs/calibration.md §6), not a controller of the paper."""
     spec: ControllerSpec
     """The full controller spec."""
 

@@ -234,13 +234,15 @@ def print_results(doc: dict[str, Any]) -> None:
 def presets(
     json_out: Annotated[bool, typer.Option("--json", help="Print as JSON.")] = False,
 ) -> None:
-    """List the controller presets with the paper table and row each reproduces."""
+    """List the controller presets with the paper table and row each reproduces (diagnostic
+    presets probe the world and are not controllers of the paper)."""
     if json_out:
         rows = [
             {
                 "name": p.name,
                 "description": p.description,
                 "paper_ref": p.paper_ref,
+                "diagnostic": p.diagnostic,
                 "spec": p.spec.model_dump(mode="json"),
             }
             for p in PRESETS.values()

@@ -82,7 +82,10 @@ class Batch:
     def run_steps(self, t0: int, n: int) -> None:
         """The hot loop: steps t0 … t0 + n − 1 of every trial (spec §9.1)."""
         w, ctrl, acc, window = self.world, self.ctrl, self.acc, self.exp.world.distance_window
+        period = self.exp.period
         for t in range(t0, t0 + n):
+            if t % period == 0:
+                w.begin_period()  # 0. where checkpoints are taken: fresh contact spaces
             obs = w.sense()  # 1. sense: sources, sensors, energy use and gain
             cmd = ctrl.step(t, obs)  # 2. goal system, learning and selection at triggers; act
             w.move(cmd)  # 3. move and collide (pymunk only where contact is possible)

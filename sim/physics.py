@@ -36,29 +36,45 @@ class ContactSolver:
         self.spaces: list[pymunk.Space] = []
         self.bodies: list[pymunk.Body] = []
         self.shapes: list[pymunk.Circle] = []
+        self.world = world
         for _ in range(n_trials):
-            space = pymunk.Space()
-            space.collision_slop = ph.collision_slop_mm
-            space.collision_persistence = 1  # only arbiters touching after the last substep stay
-            walls = pymunk.Body(body_type=pymunk.Body.STATIC)
-            space.add(walls)
-            for rect in world.all_rects():
-                corners = [
-                    (rect.x0, rect.y0),
-                    (rect.x1, rect.y0),
-                    (rect.x1, rect.y1),
-                    (rect.x0, rect.y1),
-                ]
-                brick = pymunk.Poly(walls, corners)
-                brick.friction = ph.friction
-                space.add(brick)
-            body = pymunk.Body(ph.mass, self.moment)
-            shape = pymunk.Circle(body, r + ph.skin_mm)
-            shape.friction = ph.friction
-            space.add(body, shape)
+            space, body, shape = self._space()
             self.spaces.append(space)
             self.bodies.append(body)
             self.shapes.append(shape)
+
+    def _space(self) -> tuple[pymunk.Space, pymunk.Body, pymunk.Circle]:
+        """A fresh Space with the static walls and the robot."""
+        world = self.world
+        ph, r = world.physics, world.robot.radius_mm
+        space = pymunk.Space()
+        space.collision_slop = ph.collision_slop_mm
+        space.collision_persistence = 1  # only arbiters touching after the last substep stay
+        walls = pymunk.Body(body_type=pymunk.Body.STATIC)
+        space.add(walls)
+        for rect in world.all_rects():
+            corners = [
+                (rect.x0, rect.y0),
+                (rect.x1, rect.y0),
+                (rect.x1, rect.y1),
+                (rect.x0, rect.y1),
+            ]
+            brick = pymunk.Poly(walls, corners)
+            brick.friction = ph.friction
+            space.add(brick)
+        body = pymunk.Body(ph.mass, self.moment)
+        shape = pymunk.Circle(body, r + ph.skin_mm)
+        shape.friction = ph.friction
+        space.add(body, shape)
+        return space, body, shape
+
+    def renew(self) -> None:
+        """Fresh spaces for every trial. Re-adding a shape to drop cached arbiters gives it a new
+        id, and the ids order Chipmunk's contact work, so a space carries a little history; the
+        runner renews the spaces where checkpoints are taken (`PhysicsSpec.renew_each_period`),
+        so that a resumed run sees exactly the spaces the uninterrupted one saw."""
+        for i in range(len(self.spaces)):
+            self.spaces[i], self.bodies[i], self.shapes[i] = self._space()
 
     def step(
         self,

@@ -103,6 +103,12 @@ class PhysicsSpec(Frozen):
     following never crashes, at ±45° it sometimes does, as the paper says."""
     collision_slop_mm: Annotated[float, Field(ge=0, le=2)] = 0.1
     """[DEFAULT] pymunk collision slop: allowed overlap before correction."""
+    renew_each_period: bool = False
+    """Every period starts with fresh pymunk spaces (`ContactSolver.renew`), so a run resumed
+    from a checkpoint (taken at a period's end) is bit-identical to the uninterrupted one. False
+    (the first calibration, whose results were made so): a space's shape ids grow with every
+    contact step that re-adds the robot, and where robots stay against walls, as they do in
+    `gadanho2003v2`, a resumed run can drift from the uninterrupted one by 1e−3 mm."""
 
     @model_validator(mode="after")
     def _margins(self) -> Self:
@@ -300,11 +306,13 @@ GADANHO2003V2_FILE = Path(__file__).with_name("gadanho2003v2.json")
 """The second calibration's world (docs/calibration.md §6), the default of every command."""
 
 GADANHO2003_ADDED: dict[str, dict[str, object]] = {
-    "energy": {"release_facing_rad": math.pi, "release_needs_new_hit": False}
+    "energy": {"release_facing_rad": math.pi, "release_needs_new_hit": False},
+    "physics": {"renew_each_period": False},
 }
 """Fields added to WorldSpec after `gadanho2003` was frozen, with the values that mean what the
-frozen file meant (any bump counts, releases chain without a new hit). Their defaults are the
-same values; stating them here keeps the frozen world frozen if a default ever changes."""
+frozen file meant (any bump counts, releases chain without a new hit, contact spaces never
+renewed). Their defaults are the same values; stating them here keeps the frozen world frozen
+if a default ever changes."""
 
 
 def _frozen(path: Path, added: dict[str, dict[str, object]] | None = None) -> WorldSpec:

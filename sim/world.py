@@ -122,6 +122,11 @@ class BatchWorld:
         )
         return o
 
+    def begin_period(self) -> None:
+        """Called by the runner where checkpoints may be taken (`PhysicsSpec.renew_each_period`)."""
+        if self.spec.physics.renew_each_period:
+            self.contacts.renew()
+
     def move(self, cmd: np.ndarray) -> None:
         """Apply wheel speeds (N, 2) = (v_L, v_R): free robots in the kernel, the ones that may
         touch an obstacle through pymunk; then BUMP and displacement."""

@@ -31,9 +31,16 @@ root = APIRouter(tags=["service"])
 
 @api.get("/presets", response_model=PresetsPublic, responses={**R401})
 def list_presets(_read: ReadAccess) -> PresetsPublic:
-    """Every controller preset of the paper: name, description, paper reference, full spec."""
+    """Every controller preset of the paper (and the diagnostic probes of the world): name,
+    description, paper reference, full spec."""
     data = [
-        PresetPublic(name=p.name, description=p.description, paper_ref=p.paper_ref, spec=p.spec)
+        PresetPublic(
+            name=p.name,
+            description=p.description,
+            paper_ref=p.paper_ref,
+            diagnostic=p.diagnostic,
+            spec=p.spec,
+        )
         for p in PRESETS.values()
     ]
     return PresetsPublic(data=data, count=len(data))

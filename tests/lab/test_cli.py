@@ -97,8 +97,12 @@ def test_presets_json_lists_every_preset_with_its_paper_row() -> None:
     rows = json.loads(res.stdout)
     names = {r["name"] for r in rows}
     assert {"random", "ebii", "alec-i", "alec-ii", "alec-iii", "lec", "no-learning"} <= names
-    assert all(set(r) == {"name", "description", "paper_ref", "spec"} for r in rows)
-    assert all(r["paper_ref"].startswith("Table") for r in rows)
+    assert all(set(r) == {"name", "description", "paper_ref", "diagnostic", "spec"} for r in rows)
+    paper = [r for r in rows if not r["diagnostic"]]
+    assert all(r["paper_ref"].startswith("Table") for r in paper)
+    diagnostic = [r for r in rows if r["diagnostic"]]
+    assert {r["name"] for r in diagnostic} == {"scripted", "scripted-search"}
+    assert all(r["description"].startswith("DIAGNOSTIC, not from the paper") for r in diagnostic)
 
 
 @pytest.mark.parametrize(

@@ -12,7 +12,7 @@ from typer.testing import CliRunner
 
 from lab.cli import app
 from lab.report import read_document
-from lab.reproduce import Plan, ReproductionError, paper_controllers, reproduce
+from lab.reproduce import REPRODUCTION_WORLD, Plan, ReproductionError, paper_controllers, reproduce
 from lab.results import document, run_experiment
 
 CONTROLLERS = ("random", "alec-ii")
@@ -46,7 +46,7 @@ def test_chunked_parallel_run_equals_one_batch(tmp_path: Path) -> None:
         logs, _, sps = run_experiment(exp)  # all four trials in one batch, in this process
         whole = document(exp, logs, sps, name)
         merged = read_document(path)
-        assert merged["spec"]["world"]["name"] == "gadanho2003"
+        assert merged["spec"]["world"]["name"] == REPRODUCTION_WORLD == "gadanho2003v2"
         assert trials_of(merged) == trials_of(whole)
         assert merged["summary"] == whole["summary"]
         assert merged["end_states"] == whole["end_states"]

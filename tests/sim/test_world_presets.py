@@ -17,13 +17,14 @@ from sim.spec import (
     GADANHO2003V2_FILE,
     WORLD_PRESETS,
     EnergySpec,
+    PhysicsSpec,
     default_world,
     world_preset,
 )
 
 FROZEN = {
     GADANHO2003_FILE: "f7c249e8f5bdf66a8f9d6b6d55cd3e8cc51268605cf3ff9a3e85d93d0831012d",
-    GADANHO2003V2_FILE: "f95bfa852d40656aec741a0e3cadf4a5e1c65559b99dd441160fc56ef9433473",
+    GADANHO2003V2_FILE: "7080e43397ed588a79669d747db2e97c5bf50120d640991d5966307546a2faa0",
 }
 
 
@@ -58,8 +59,10 @@ def test_fields_added_after_the_first_freeze_default_to_its_meaning() -> None:
     energy = EnergySpec()
     assert energy.release_facing_rad == math.pi
     assert energy.release_needs_new_hit is False
+    assert PhysicsSpec().renew_each_period is False
     assert {
-        "energy": {"release_facing_rad": math.pi, "release_needs_new_hit": False}
+        "energy": {"release_facing_rad": math.pi, "release_needs_new_hit": False},
+        "physics": {"renew_each_period": False},
     } == GADANHO2003_ADDED
 
 
@@ -70,8 +73,9 @@ def test_gadanho2003_holds_the_calibrated_energy_values() -> None:
 
 def test_the_default_world_is_the_second_calibration() -> None:
     assert DEFAULT_WORLD == "gadanho2003v2"
-    energy = world_preset(DEFAULT_WORLD).energy
-    assert energy.release_needs_new_hit and energy.release_facing_rad < math.pi
+    world = world_preset(DEFAULT_WORLD)
+    assert world.energy.release_needs_new_hit and world.energy.release_facing_rad < math.pi
+    assert world.physics.renew_each_period
 
 
 def test_world_presets_are_listed_and_unknown_names_explained() -> None:
