@@ -213,7 +213,7 @@ class TrialPublic(BaseModel):
     model_config = _config(
         {
             "index": 0,
-            "seed": 1234,
+            "seed": "7224678797418390616",
             "status": "running",
             "attempts": 0,
             "heartbeat": "2025-01-01T12:00:05Z",
@@ -224,8 +224,9 @@ class TrialPublic(BaseModel):
 
     index: int
     """Trial index (0-based)."""
-    seed: int
-    """The trial's seed, derived from (root seed, index)."""
+    seed: Annotated[str, Field(pattern=r"^[0-9]+$")]
+    """The trial's seed, derived from (root seed, index), as a decimal string: trial seeds are
+    64-bit integers above 2^53, which a JSON number loses in JavaScript and most JSON parsers."""
     status: TrialStatus
     """queued, running, completed, failed or cancelled."""
     attempts: int

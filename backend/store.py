@@ -29,6 +29,7 @@ from sqlalchemy import (
     event,
     func,
     insert,
+    or_,
     select,
     update,
 )
@@ -523,14 +524,31 @@ class Store:
             return ExperimentRecord.of(row) if row else None
 
     def list_experiments(
-        self, *, limit: int, offset: int, status: str | None = None, preset: str | None = None
+        self,
+        *,
+        limit: int,
+        offset: int,
+        status: str | None = None,
+        preset: str | None = None,
+        text: str | None = None,
     ) -> tuple[list[ExperimentRecord], int]:
-        """A page of experiments, newest first, and the total matching the filters."""
+        """A page of experiments, newest first, and the total matching the filters. `text`
+        matches a substring of the name or the preset, ignoring case."""
         where = []
         if status:
             where.append(Experiment.status == status)
         if preset:
             where.append(Experiment.preset == preset)
+        if text:
+            # LIKE wildcards in the user's text are literal characters here.
+            escaped = text.lower().replace("\\", "\\\\").replace("%", "\\%").replace("_", "\\_")
+            like = f"%{escaped}%"
+            where.append(
+                or_(
+                    func.lower(Experiment.name).like(like, escape="\\"),
+                    func.lower(Experiment.preset).like(like, escape="\\"),
+                )
+            )
         cond = and_(True, *where)
         with self._read() as s:
             total = s.scalar(select(func.count()).select_from(Experiment).where(cond)) or 0

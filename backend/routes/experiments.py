@@ -194,9 +194,18 @@ def list_experiments(
     preset: Annotated[
         str | None, Query(max_length=100, description="Only this controller preset.")
     ] = None,
+    q: Annotated[
+        str | None,
+        Query(
+            max_length=200,
+            description="Only experiments whose name or preset contains this text (any case).",
+        ),
+    ] = None,
 ) -> ExperimentsPublic:
-    """A page of experiments, newest first, with the total count."""
-    rows, total = store.list_experiments(limit=limit, offset=offset, status=status_, preset=preset)
+    """A page of experiments, newest first, with the total count of those matching."""
+    rows, total = store.list_experiments(
+        limit=limit, offset=offset, status=status_, preset=preset, text=q
+    )
     data = [public(r, services.dispatcher) for r in rows]
     return ExperimentsPublic(data=data, count=total, limit=limit, offset=offset)
 
@@ -296,7 +305,7 @@ def list_trials(exp: ExperimentDep, store: StoreDep) -> TrialsPublic:
     data = [
         TrialPublic(
             index=t.index,
-            seed=t.seed,
+            seed=str(t.seed),
             status=t.status,
             attempts=t.attempts,
             heartbeat=t.heartbeat,

@@ -133,6 +133,8 @@ export interface ListQuery {
   offset?: number;
   status?: ExperimentStatus | null;
   preset?: string | null;
+  /** Name or preset contains this (any case); filtered on the server, so `count` is exact. */
+  q?: string | null;
 }
 
 export const api = {

@@ -12,7 +12,7 @@ from agent.presets import PRESETS
 from backend.main import create_app
 from backend.schemas import ExperimentCreate
 from backend.services import Services
-from lab.spec import ExperimentSpec
+from lab.spec import ExperimentSpec, trial_seed
 from tests.backend.helpers import Api, add_token, make_settings
 
 SMALL = {"preset": "ebii", "trials": 2, "steps": 2000, "period": 1000}
@@ -151,6 +151,35 @@ def test_list_paging_and_filters(paused_api: Api) -> None:
     assert [e["id"] for e in cancelled["data"]] == [2]
     assert c.get("/api/experiments?status=bogus").status_code == 422
     assert c.get("/api/experiments?limit=0").status_code == 422
+
+
+def test_text_filter_counts_only_the_matches(paused_api: Api) -> None:
+    """`q` filters on the server, so `count` is the number of matches, not the page size."""
+    for preset, name in (("ebii", "EBII a"), ("alec-ii", "ALEC run"), ("random", "50%_off")):
+        paused_api.create({**SMALL, "preset": preset, "name": name})
+    c = paused_api.client
+    page = c.get("/api/experiments", params={"q": "alec"}).json()
+    assert page["count"] == 1 and [e["name"] for e in page["data"]] == ["ALEC run"]
+    assert c.get("/api/experiments", params={"q": "EBII"}).json()["count"] == 1
+    assert c.get("/api/experiments", params={"q": "random"}).json()["count"] == 1  # the preset
+    assert c.get("/api/experiments", params={"q": "%"}).json()["count"] == 1  # literal, no LIKE
+    assert c.get("/api/experiments", params={"q": "0_"}).json()["count"] == 0
+
+
+def test_seeds_above_2_53_round_trip_exactly(paused_api: Api) -> None:
+    """Trial seeds are 64-bit: the JSON carries them as decimal strings (a JSON number would
+    come out of JavaScript's JSON.parse rounded), and the root seed stays exact too."""
+    root = 2**62 + 12345
+    e = paused_api.create({**SMALL, "seed": root})
+    assert ExperimentSpec.model_validate(e["spec"]).seed == root
+    r = paused_api.client.get(f"/api/experiments/{e['id']}/trials")
+    seeds = [t["seed"] for t in r.json()["data"]]
+    assert seeds == [str(trial_seed(root, i)) for i in range(2)]
+    assert all(int(s) > 2**53 for s in seeds)
+    assert f'"seed":"{seeds[0]}"' in r.text  # a string in the JSON text, not a number
+    assert float(seeds[0]) != int(seeds[0])  # what a float64 parse of a number would lose
+    schema = paused_api.client.get("/openapi.json").json()["components"]["schemas"]
+    assert schema["TrialPublic"]["properties"]["seed"]["type"] == "string"
 
 
 def test_cancel_semantics(paused_api: Api) -> None:

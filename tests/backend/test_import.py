@@ -84,7 +84,7 @@ def test_import_stores_a_completed_experiment_the_dashboard_reads(api: Api, doc:
 
     trials = api.client.get(f"{base}/trials").json()["data"]
     assert [(t["index"], t["seed"], t["status"], t["periods_done"]) for t in trials] == [
-        (t["index"], t["seed"], "completed", 2) for t in doc["trials"]
+        (t["index"], str(t["seed"]), "completed", 2) for t in doc["trials"]
     ]
     for t in doc["trials"]:  # exactly what a worker stores: the document's values, same keys
         stored = api.client.get(f"{base}/trials/{t['index']}/periods").json()["data"]

@@ -86,7 +86,8 @@ export function rulesTable(rules: Rules, onlyMatching: boolean): HTMLTableElemen
       h('tr', null,
         h('th', { scope: 'col' }, 'Rule'),
         h('th', { scope: 'col' }, 'Behaviour'),
-        inputs.map((k) => h('th', { scope: 'col', class: 'cond', title: `condition interval on the ${k} input` }, k)),
+        // One CSV column per bound: the cells below export [lo, hi] as two values.
+        inputs.map((k) => h('th', { scope: 'col', class: 'cond', title: `condition interval on the ${k} input`, 'data-csv': JSON.stringify([`${k}_lo`, `${k}_hi`]) }, k)),
         ['SR', 'PM', 'NM', 'Age (steps)', 'Last use', 'Matches'].map((c) => h('th', { scope: 'col', class: 'num' }, c)))),
     h('tbody', null,
       list.length === 0
@@ -96,7 +97,7 @@ export function rulesTable(rules: Rules, onlyMatching: boolean): HTMLTableElemen
             return h('tr', { class: r.matches ? 'match' : null, 'data-rule': String(r.id) },
               h('td', { class: 'num' }, String(r.id)),
               h('td', null, String(r.behaviour ?? '')),
-              inputs.map((k) => h('td', { class: 'cond mono', 'data-csv': JSON.stringify(cond[k] ?? '') }, iv(cond[k]))),
+              inputs.map((k) => h('td', { class: 'cond mono', 'data-csv': JSON.stringify(Array.isArray(cond[k]) ? cond[k] : ['', '']) }, iv(cond[k]))),
               h('td', { class: 'num', 'data-csv': String(r.sr) }, fmtNum(r.sr as number, 3)),
               h('td', { class: 'num', 'data-csv': String(r.pm) }, fmtNum(r.pm as number, 1)),
               h('td', { class: 'num', 'data-csv': String(r.nm) }, fmtNum(r.nm as number, 1)),

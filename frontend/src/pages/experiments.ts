@@ -94,7 +94,8 @@ function protocol(e: Experiment): HTMLElement {
 }
 
 export const experimentsPage: Page = (root) => {
-  let page: ExperimentPage | null = null;
+  let page: (ExperimentPage & { q: string }) | null = null;
+  let searchTimer: number | undefined;
   let presets: Preset[] = [];
   let alive = true;
   let refetchTimer: number | undefined;
@@ -210,8 +211,9 @@ export const experimentsPage: Page = (root) => {
 
   const renderTable = () => {
     if (!page) return;
-    const q = state.q.trim().toLowerCase();
-    const shown = sortExperiments(page.data, state.sort, state.dir).filter((e) => !q || e.name.toLowerCase().includes(q) || controllerName(e).includes(q));
+    // The name filter is applied by the server (`q`), so the count below is the matches'.
+    const q = page.q;
+    const shown = sortExperiments(page.data, state.sort, state.dir);
     rows.clear();
     const head = h('tr', null, COLUMNS.map((c) => {
       const th = h('th', { class: c.cls ?? null, 'data-csv-skip': c.key === null && !c.label ? true : null, scope: 'col' }, c.label);
@@ -232,11 +234,11 @@ export const experimentsPage: Page = (root) => {
     clear(table, h('thead', null, head), body);
     if (!shown.length)
       body.append(h('tr', { 'data-csv-skip': true }, h('td', { colspan: COLUMNS.length, class: 'empty' },
-        page.count === 0 ? 'No experiments yet: queue one with the form.' : 'No experiment on this page matches the filter.')));
+        page.count === 0 && !q && !state.status && !state.preset ? 'No experiments yet: queue one with the form.' : 'No experiment matches the filter.')));
     const from = page.count ? state.offset + 1 : 0;
     countEl.textContent = page.count
-      ? `${from}–${state.offset + page.data.length} of ${page.count}${q ? ` · ${shown.length} match “${state.q}”` : ''}`
-      : 'none';
+      ? `${from}–${state.offset + page.data.length} of ${page.count}${q ? ` matching “${q}”` : ''}`
+      : q ? `none matching “${q}”` : 'none';
     prev.disabled = state.offset === 0;
     next.disabled = state.offset + page.data.length >= page.count;
     if (!tableWrap.contains(table)) clear(tableWrap, table);
@@ -244,14 +246,15 @@ export const experimentsPage: Page = (root) => {
 
   const fetchList = async () => {
     try {
-      const p = await api.listExperiments({ limit: state.limit, offset: state.offset, status: (state.status || null) as Experiment['status'] | null, preset: state.preset || null });
-      if (!alive) return;
+      const q = state.q.trim();
+      const p = await api.listExperiments({ limit: state.limit, offset: state.offset, status: (state.status || null) as Experiment['status'] | null, preset: state.preset || null, q: q || null });
+      if (!alive || q !== state.q.trim()) return; // a later keystroke has its own request
       // Events that arrived while the list was in flight may be newer than it.
       p.data = p.data.map((e) => {
         const ev = latest.get(e.id);
         return ev ? mergeProgress(e, ev) : e;
       });
-      page = p;
+      page = { ...p, q };
       await measureRender('experiments', renderTable, { rows: p.data.length });
     } catch (err) {
       if (alive) clear(tableWrap, errorBox(`Could not load experiments: ${(err as Error).message}`));
@@ -274,7 +277,9 @@ export const experimentsPage: Page = (root) => {
   });
   search.addEventListener('input', () => {
     state.q = search.value;
-    renderTable();
+    state.offset = 0;
+    clearTimeout(searchTimer);
+    searchTimer = window.setTimeout(() => void fetchList(), 150);
   });
   prev.addEventListener('click', () => {
     state.offset = Math.max(0, state.offset - state.limit);
@@ -313,6 +318,7 @@ export const experimentsPage: Page = (root) => {
   return () => {
     alive = false;
     clearTimeout(refetchTimer);
+    clearTimeout(searchTimer);
     sub.close();
   };
 };
