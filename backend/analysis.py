@@ -120,3 +120,87 @@ def summary(m: Matrices, last_periods: int) -> dict[str, Any]:
             k: (None if isinstance(v, float) and not np.isfinite(v) else v) for k, v in cell.items()
         }
     return out
+
+
+# --- can two experiments be tested together? -----------------------------------------------------
+
+MIN_COMPARE_TRIALS = 2
+"""RANOVA needs at least two complete trials per side (a CI, a within-group variance)."""
+
+
+@dataclass(frozen=True)
+class Comparability:
+    """Why two experiments cannot be tested together (`problems`), and how they differ where
+    they can (`warnings`): both in words, for the compare page to show before any test runs."""
+
+    problems: tuple[str, ...]
+    warnings: tuple[str, ...]
+
+    @property
+    def testable(self) -> bool:
+        return not self.problems
+
+    def message(self, labels: tuple[str, str]) -> str:
+        """The one-line reason, as the 422 of POST /api/compare says it."""
+        why = "; ".join((*self.problems, *self.warnings))
+        return f"{labels[0]} and {labels[1]} cannot be tested together: {why}"
+
+
+def _world_name(spec: dict[str, Any]) -> str:
+    world = spec.get("world")
+    return str(world.get("name", "?")) if isinstance(world, dict) else "default"
+
+
+def _world_difference(a: dict[str, Any], b: dict[str, Any], labels: tuple[str, str]) -> str | None:
+    wa, wb = a.get("world"), b.get("world")
+    if wa == wb:
+        return None
+    na, nb = _world_name(a), _world_name(b)
+    if na != nb:
+        return f"different worlds: {labels[0]} ran in '{na}', {labels[1]} in '{nb}'"
+    fields = sorted(
+        k for k in set(wa or {}) | set(wb or {}) if (wa or {}).get(k) != (wb or {}).get(k)
+    )
+    shown = ", ".join(fields[:4]) + (" …" if len(fields) > 4 else "")
+    return f"different worlds: both are called '{na}' but differ in {shown}"
+
+
+def comparability(
+    a: dict[str, Any], b: dict[str, Any], complete: tuple[int, int], labels: tuple[str, str]
+) -> Comparability:
+    """Compare two stored experiment specs (their JSON) and complete-trial counts. Different
+    trial lengths or periods make the controller × period layouts incompatible (a problem);
+    a different world, trial count or summary window still allows the tests, but a difference
+    found may not be the controllers' (a warning)."""
+    la, lb = labels
+    problems: list[str] = []
+    warnings: list[str] = []
+    if a["steps"] != b["steps"]:
+        problems.append(
+            f"different trial lengths: {la} has {a['steps']:,} steps per trial, {lb} {b['steps']:,}"
+        )
+    if a["period"] != b["period"]:
+        problems.append(
+            f"different periods: {la} records every {a['period']:,} steps "
+            f"({a['steps'] // a['period']} periods), {lb} every {b['period']:,} "
+            f"({b['steps'] // b['period']} periods)"
+        )
+    for label, n in zip(labels, complete, strict=True):
+        if n < MIN_COMPARE_TRIALS:
+            problems.append(
+                f"{label} has {n} complete trial{'' if n == 1 else 's'}; the tests need "
+                f"at least {MIN_COMPARE_TRIALS} per side"
+            )
+    world = _world_difference(a, b, labels)
+    if world:
+        warnings.append(f"{world}, so a difference may come from the world, not the controller")
+    if a.get("trials") != b.get("trials"):
+        warnings.append(
+            f"different trial counts: {la} has {a.get('trials')}, {lb} {b.get('trials')}"
+        )
+    if a.get("summary_steps") != b.get("summary_steps"):
+        warnings.append(
+            f"different summary windows: {la} summarises the last {a.get('summary_steps'):,} "
+            f"steps, {lb} the last {b.get('summary_steps'):,}"
+        )
+    return Comparability(tuple(problems), tuple(warnings))

@@ -80,7 +80,7 @@ def create_app(
 
 FRONTEND = Path(__file__).resolve().parent.parent / "frontend" / "dist"
 READS_WITHOUT_TOKEN = ("get", "head")
-READ_POSTS = ("/api/compare",)
+READ_POSTS = ("/api/compare", "/api/compare/check")
 
 
 def _document_open_reads(app: FastAPI, settings: Settings) -> None:

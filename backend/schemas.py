@@ -478,9 +478,10 @@ class Comparison(BaseModel):
     """Observed F of the controller effect."""
     f_interaction: float | None
     """Observed F of the interaction."""
-    verdict: Literal["different", "same", "inconclusive"]
+    verdict: Literal["different", "same", "inconclusive", "too few trials"]
     """Paper §5.3: different iff both RANOVA nulls are rejected at p < 0.0001, the same iff
-    neither is at p < 0.05."""
+    neither is at p < 0.05 — and then only with at least 10 trials per side (fewer: "too few
+    trials", since the test could hardly have seen a difference)."""
     n: list[int]
     """Complete trials of A and B that entered the tests."""
     periods: int
@@ -498,6 +499,58 @@ class CompareResponse(BaseModel):
     """The two experiment ids (A, B)."""
     indicators: dict[str, Comparison]
     """Indicator -> tests."""
+    warnings: list[str] = []
+    """How A and B differ besides the controller (world, trial count, summary window), in
+    words: the tests ran, but a difference may not be the controllers'."""
+
+
+class CompareCheckRequest(BaseModel):
+    """Experiments to be compared, the first one the baseline."""
+
+    model_config = ConfigDict(
+        use_attribute_docstrings=True,
+        extra="forbid",
+        json_schema_extra={"examples": [{"experiments": [1, 2, 3]}]},
+    )
+
+    experiments: Annotated[list[Annotated[int, Field(ge=1)]], Field(min_length=2, max_length=20)]
+    """Experiment ids; each of the others is checked against the first."""
+
+
+class PairCheck(BaseModel):
+    """Whether one experiment can be tested against the baseline, and why not."""
+
+    model_config = _config(
+        {
+            "experiment": 2,
+            "testable": False,
+            "problems": [
+                "different trial lengths: experiment 1 has 3,000,000 steps per trial, "
+                "experiment 2 100,000"
+            ],
+            "warnings": [],
+        }
+    )
+
+    experiment: int
+    """The experiment checked against the baseline."""
+    testable: bool
+    """True when POST /api/compare can test it against the baseline."""
+    problems: list[str]
+    """Why it cannot be tested against the baseline, in words (empty when it can)."""
+    warnings: list[str]
+    """How it differs from the baseline besides the controller, in words."""
+
+
+class CompareCheckResponse(BaseModel):
+    """Per experiment after the first: can it be tested against the baseline?"""
+
+    model_config = _config({"baseline": 1, "pairs": []})
+
+    baseline: int
+    """The first experiment."""
+    pairs: list[PairCheck]
+    """One entry per other experiment, in the order asked."""
 
 
 class ProgressEvent(BaseModel):

@@ -21,7 +21,7 @@ class ResponseCache:
     """Serialized responses keyed by (route, experiment, variant), valid for one revision of
     the experiment (its stored period count and status). Small LRU."""
 
-    size: int = 64
+    size: int = 256
     _data: OrderedDict[tuple[object, ...], tuple[object, bytes]] = field(
         default_factory=OrderedDict
     )

@@ -23,7 +23,7 @@ from typing import Final, Literal
 
 import numpy as np
 
-from lab.stats import DIFFERENT_ALPHA, FloatArray, RanovaResult, across_trials, ranova
+from lab.stats import DIFFERENT_ALPHA, FloatArray, RanovaResult, across_trials, format_p, ranova
 
 ALPHA: Final = 0.05
 """[DEFAULT] Significance level of the claim checks (the paper's own "same" threshold, §5.3)."""
@@ -333,10 +333,6 @@ def available(comparisons: Sequence[Comparison], runs: Mapping[str, Curves]) -> 
 # --- Markdown ----------------------------------------------------------------------------------
 
 
-def _p(p: float, permutations: int) -> str:
-    return f"< {1 / permutations:.0e}" if p == 0.0 else f"{p:.2g}"
-
-
 def comparisons_markdown(runs: Mapping[str, Curves], permutations: int, seed: int) -> list[str]:
     """The §10.4 table: per pair and indicator, the paper's finding beside our RANOVA."""
     pairs = available(COMPARISONS, runs)
@@ -360,8 +356,8 @@ def comparisons_markdown(runs: Mapping[str, Curves], permutations: int, seed: in
             agrees = "yes" if agrees_with_paper(comp.paper[ind], res) else "no"
             lines.append(
                 f"| {comp.a} vs {comp.b} | {ind} | {comp.paper[ind]} ({comp.source}) | "
-                f"**{res.verdict}** | {agrees} | {_p(res.p_controller, permutations)} | "
-                f"{_p(res.p_interaction, permutations)} | {res.p_controller_anova:.2g} | "
+                f"**{res.verdict}** | {agrees} | {format_p(res.p_controller, permutations)} | "
+                f"{format_p(res.p_interaction, permutations)} | {res.p_controller_anova:.2g} | "
                 f"{res.p_interaction_anova:.2g} |"
             )
     missing = [f"{c.a} vs {c.b}" for c in COMPARISONS if c not in pairs]

@@ -30,6 +30,10 @@ DIFFERENT_ALPHA: Final = 1e-4
 """[PAPER §5.3] different iff both nulls are rejected "at p < 0.0001"."""
 SAME_ALPHA: Final = 0.05
 """[PAPER §5.3] the same iff neither null can be rejected "at p < 0.05"."""
+MIN_TRIALS_SAME: Final = 10
+"""[DEFAULT] "same" claims the test could have seen a difference: with fewer complete trials
+than this on either side, a test that rejects nothing reads "too few trials" instead (the
+paper's 100 trials per controller are far above it)."""
 DEFAULT_CHUNK: Final = 4096
 """Permutations per matrix product: 4096 × 200 curves × 8 B ≈ 6.5 MB of selection matrix."""
 TIE_RTOL: Final = 1e-10
@@ -42,7 +46,7 @@ SS_E = SS_within_periods − SS_cells, and are treated as exactly zero."""
 
 CIMethod = Literal["normal", "t"]
 PValueRule = Literal["count", "plus-one"]
-Verdict = Literal["different", "same", "inconclusive"]
+Verdict = Literal["different", "same", "inconclusive", "too few trials"]
 
 FloatArray = NDArray[np.float64]
 
@@ -195,8 +199,9 @@ class RanovaResult:
 
     @property
     def verdict(self) -> Verdict:
-        """The paper's decision rule applied to the randomised p-values."""
-        return verdict(self.p_controller, self.p_interaction)
+        """The paper's decision rule applied to the randomised p-values (and the trial counts:
+        "same" needs `MIN_TRIALS_SAME` trials per side)."""
+        return verdict(self.p_controller, self.p_interaction, trials=(self.n_a, self.n_b))
 
 
 class _Layout(NamedTuple):
@@ -406,15 +411,29 @@ def verdict(
     *,
     different_alpha: float = DIFFERENT_ALPHA,
     same_alpha: float = SAME_ALPHA,
+    trials: tuple[int, int] | None = None,
 ) -> Verdict:
     """The paper's rule (§5.3): "different" when both the controller and the interaction nulls
     are rejected at p < `different_alpha`, "same" when neither is rejected at p < `same_alpha`,
-    otherwise "inconclusive"."""
+    otherwise "inconclusive". Given the two groups' `trials`, "same" with fewer than
+    `MIN_TRIALS_SAME` on either side is "too few trials": nothing was seen, but little could be."""
     for name, p in (("p_controller", p_controller), ("p_interaction", p_interaction)):
         if not 0.0 <= p <= 1.0:  # also refuses NaN
             raise ValueError(f"{name}: a p-value must lie in [0, 1], got {p}")
     if p_controller < different_alpha and p_interaction < different_alpha:
         return "different"
     if p_controller >= same_alpha and p_interaction >= same_alpha:
+        if trials is not None and min(trials) < MIN_TRIALS_SAME:
+            return "too few trials"
         return "same"
     return "inconclusive"
+
+
+def format_p(p: float, permutations: int | None = None) -> str:
+    """A p-value as text. A permutation p of 0 (no relabelling reached the observed F) is only
+    known to be below 1/K: it reads "< 1e-4" for K = 10,000, never "0"."""
+    if permutations and p == 0.0:
+        floor = f"{1 / permutations:.0e}"  # "1e-04"
+        mantissa, exponent = floor.split("e")
+        return f"< {mantissa}e{int(exponent)}"
+    return f"{p:.2g}"

@@ -55,6 +55,12 @@ def public(rec: ExperimentRecord, dispatcher: Dispatcher | None) -> ExperimentPu
     )
 
 
+def revision(exp: ExperimentRecord) -> tuple[object, ...]:
+    """What a cached response of `exp` is valid for: its stored period count and status (a
+    completed experiment's results never change again)."""
+    return (exp.created_at.isoformat(), exp.periods_done, exp.status)
+
+
 def json_response(body: bytes, etag: str, status_code: int = 200) -> Response:
     return Response(
         body,

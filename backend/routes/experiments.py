@@ -25,7 +25,18 @@ from backend.deps import (
     SubmitToken,
 )
 from backend.dispatcher import progress_payload
-from backend.routes.common import R401, R403, R404, R409, R422, R503, dumps, json_response, public
+from backend.routes.common import (
+    R401,
+    R403,
+    R404,
+    R409,
+    R422,
+    R503,
+    dumps,
+    json_response,
+    public,
+    revision,
+)
 from backend.schemas import (
     CheckpointsPublic,
     CurvesPublic,
@@ -216,10 +227,6 @@ def get_experiment(exp: ExperimentDep, services: ServicesDep) -> ExperimentPubli
     return public(exp, services.dispatcher)
 
 
-def _revision(exp: ExperimentRecord) -> tuple[object, ...]:
-    return (exp.created_at.isoformat(), exp.periods_done, exp.status)
-
-
 def _etag(kind: str, exp: ExperimentRecord, variant: object) -> str:
     stamp = int(exp.created_at.timestamp() * 1e6)
     return f'W/"{kind}-{exp.id}-{stamp}-{exp.periods_done}-{exp.status}-{variant}"'
@@ -231,7 +238,7 @@ def _cached(
     etag = _etag(kind, exp, variant)
     if request.headers.get("if-none-match") == etag:
         return etag, Response(status_code=304, headers={"ETag": etag}), None
-    return etag, None, cache.get((kind, exp.id, variant), _revision(exp))
+    return etag, None, cache.get((kind, exp.id, variant), revision(exp))
 
 
 def _matrices(store: Store, exp: ExperimentRecord) -> analysis.Matrices:
@@ -258,7 +265,7 @@ async def get_curves(
         return not_modified
     if body is None:
         body = await anyio.to_thread.run_sync(_curves_body, store, exp, trials)
-        cache.put(("curves", exp.id, trials), _revision(exp), body)
+        cache.put(("curves", exp.id, trials), revision(exp), body)
     return json_response(body, etag)
 
 
@@ -283,7 +290,7 @@ async def get_summary(
         return not_modified
     if body is None:
         body = await anyio.to_thread.run_sync(_summary_body, store, exp)
-        cache.put(("summary", exp.id, 0), _revision(exp), body)
+        cache.put(("summary", exp.id, 0), revision(exp), body)
     return json_response(body, etag)
 
 

@@ -11,18 +11,22 @@ from fastapi.sse import EventSourceResponse, ServerSentEvent
 
 from agent.presets import PRESETS
 from backend import analysis
-from backend.deps import ReadAccess, ServicesDep, StoreDep, StreamReadAccess
-from backend.routes.common import R401, R404, R422
+from backend.deps import CacheDep, ReadAccess, ServicesDep, StoreDep, StreamReadAccess
+from backend.routes.common import R401, R404, R422, revision
 from backend.schemas import (
+    CompareCheckRequest,
+    CompareCheckResponse,
     CompareRequest,
     CompareResponse,
     Comparison,
     Health,
+    PairCheck,
     PresetPublic,
     PresetsPublic,
     ProgressEvent,
 )
 from backend.services import code_version
+from backend.store import ExperimentRecord, Store
 from lab import stats as lab_stats
 
 api = APIRouter(prefix="/api", tags=["service"])
@@ -43,19 +47,66 @@ def _finite(x: float) -> float | None:
     return x if math.isfinite(x) else None
 
 
+def _experiment(store: Store, exp_id: int) -> ExperimentRecord:
+    rec = store.get_experiment(exp_id)
+    if rec is None:
+        raise HTTPException(status.HTTP_404_NOT_FOUND, f"experiment {exp_id} not found")
+    return rec
+
+
+def _label(rec: ExperimentRecord) -> str:
+    return f"experiment {rec.id}"
+
+
+def _comparability(a: ExperimentRecord, b: ExperimentRecord) -> analysis.Comparability:
+    return analysis.comparability(
+        a.spec_json, b.spec_json, (a.trials_done, b.trials_done), (_label(a), _label(b))
+    )
+
+
+@api.post("/compare/check", response_model=CompareCheckResponse, responses={**R401, **R404, **R422})
+def compare_check(
+    body: CompareCheckRequest, store: StoreDep, _read: ReadAccess
+) -> CompareCheckResponse:
+    """Before any test runs: can each experiment be tested against the first (same trial
+    length and periods, two complete trials a side), and how else do they differ (world,
+    trial count, summary window)? In words, from the stored specs only."""
+    recs = [_experiment(store, i) for i in body.experiments]
+    pairs = []
+    for rec in recs[1:]:
+        c = _comparability(recs[0], rec)
+        pairs.append(
+            PairCheck(
+                experiment=rec.id,
+                testable=c.testable,
+                problems=list(c.problems),
+                warnings=list(c.warnings),
+            )
+        )
+    return CompareCheckResponse(baseline=recs[0].id, pairs=pairs)
+
+
 @api.post("/compare", response_model=CompareResponse, responses={**R401, **R404, **R422})
-def compare(body: CompareRequest, store: StoreDep, _read: ReadAccess) -> CompareResponse:
+def compare(body: CompareRequest, store: StoreDep, cache: CacheDep, _read: ReadAccess) -> Response:
     """RANOVA (permutation) and two-way ANOVA p-values of A vs B and the paper's verdict, per
-    indicator, over the trials of each experiment that have every period."""
-    a_id, b_id = body.experiments
+    indicator, over the trials of each experiment that have every period. Experiments that
+    cannot be tested together (different trial lengths or periods, fewer than two complete
+    trials) are a 422 saying why; other differences come back as `warnings`. Results are
+    cached while neither experiment changes (a completed one never does)."""
+    a_rec, b_rec = (_experiment(store, i) for i in body.experiments)
+    key = ("compare", a_rec.id, b_rec.id, body.indicator, body.permutations, body.seed)
+    revisions = (revision(a_rec), revision(b_rec))
+    cached = cache.get(key, revisions)
+    if cached is not None:
+        return Response(cached, media_type="application/json")
+    check = _comparability(a_rec, b_rec)
+    if not check.testable:
+        raise _bad("experiments", check.message((_label(a_rec), _label(b_rec))))
     mats = []
-    for exp_id in (a_id, b_id):
-        rec = store.get_experiment(exp_id)
-        if rec is None:
-            raise HTTPException(status.HTTP_404_NOT_FOUND, f"experiment {exp_id} not found")
+    for rec in (a_rec, b_rec):
         spec = rec.layout()
         mats.append(
-            analysis.matrices(store.period_results_raw(exp_id), spec.trials, spec.n_periods)
+            analysis.matrices(store.period_results_raw(rec.id), spec.trials, spec.n_periods)
         )
     shared = [k for k in mats[0].indicators if k in mats[1].indicators]
     if body.indicator is not None:
@@ -75,7 +126,7 @@ def compare(body: CompareRequest, store: StoreDep, _read: ReadAccess) -> Compare
                 b,
                 permutations=body.permutations,
                 seed=body.seed,
-                labels=(f"experiment {a_id}", f"experiment {b_id}"),
+                labels=(_label(a_rec), _label(b_rec)),
             )
         except ValueError as exc:
             raise _bad("experiments", f"{name}: {exc}") from None
@@ -86,12 +137,17 @@ def compare(body: CompareRequest, store: StoreDep, _read: ReadAccess) -> Compare
             anova_p_interaction=r.p_interaction_anova,
             f_controller=_finite(r.f_controller),
             f_interaction=_finite(r.f_interaction),
-            verdict=lab_stats.verdict(r.p_controller, r.p_interaction),
+            verdict=r.verdict,
             n=[r.n_a, r.n_b],
             periods=r.periods,
             permutations=r.permutations,
         )
-    return CompareResponse(experiments=[a_id, b_id], indicators=out)
+    result = CompareResponse(
+        experiments=[a_rec.id, b_rec.id], indicators=out, warnings=list(check.warnings)
+    )
+    data = result.model_dump_json().encode()
+    cache.put(key, revisions, data)
+    return Response(data, media_type="application/json")
 
 
 def _bad(field: str, msg: str) -> RequestValidationError:

@@ -10,13 +10,14 @@ from agent.presets import get_preset
 from backend.store import PeriodRow, Store
 from lab import stats
 from lab.spec import ExperimentSpec
+from sim.spec import world_preset
 from tests.backend.helpers import Api
 
 SPEC = ExperimentSpec(controller=get_preset("ebii"), trials=8, steps=10_000, period=1000)
 
 
-def _insert(store: Store, values: np.ndarray) -> int:
-    rec = store.create_experiment(SPEC, name="synthetic", preset="ebii", code_version="t")
+def _insert(store: Store, values: np.ndarray, spec: ExperimentSpec = SPEC) -> int:
+    rec = store.create_experiment(spec, name="synthetic", preset="ebii", code_version="t")
     trials, periods = values.shape
     for p in range(periods):
         rows = [
@@ -40,7 +41,7 @@ def test_compare_matches_lab_stats(paused_api: Api) -> None:
     want = stats.ranova(a, b, permutations=500, seed=0)
     assert got["ranova_p_controller"] == want.p_controller
     assert got["anova_p_controller"] == want.p_controller_anova
-    assert got["verdict"] == stats.verdict(want.p_controller, want.p_interaction)
+    assert got["verdict"] == want.verdict
     assert got["n"] == [8, 8] and got["periods"] == 10
 
     both = paused_api.client.post(
@@ -52,6 +53,55 @@ def test_compare_matches_lab_stats(paused_api: Api) -> None:
     assert bad.status_code == 422 and "indicator" in bad.json()["message"]
     missing = paused_api.client.post("/api/compare", json={"experiments": [ia, 99]})
     assert missing.status_code == 404
+
+
+def test_experiments_that_cannot_be_tested_together_say_why(paused_api: Api) -> None:
+    """Different trial lengths or periods are refused before any test, in words (not the
+    statistics' "period counts differ"); a different world or trial count is tested, with a
+    warning; the check endpoint says the same for every experiment against the first."""
+    rng = np.random.default_rng(1)
+    store, c = paused_api.services.store, paused_api.client
+    base = _insert(store, rng.normal(0.5, 0.05, (8, 10)))
+    longer = _insert(
+        store, rng.normal(0.5, 0.05, (8, 20)), SPEC.model_copy(update={"steps": 20_000})
+    )
+    coarser = _insert(
+        store, rng.normal(0.5, 0.05, (8, 5)), SPEC.model_copy(update={"period": 2000})
+    )
+    michel = SPEC.model_copy(update={"world": world_preset("michel"), "trials": 6})
+    other_world = _insert(store, rng.normal(0.5, 0.05, (6, 10)), michel)
+
+    r = c.post("/api/compare", json={"experiments": [base, longer], "permutations": 100})
+    assert r.status_code == 422
+    msg = r.json()["message"]
+    assert "cannot be tested together" in msg and "different trial lengths" in msg
+    assert "10,000 steps per trial" in msg and "20,000" in msg
+    r = c.post("/api/compare", json={"experiments": [base, coarser], "permutations": 100})
+    assert r.status_code == 422 and "different periods" in r.json()["message"]
+    assert "10 periods" in r.json()["message"] and "5 periods" in r.json()["message"]
+
+    r = c.post("/api/compare", json={"experiments": [base, other_world], "permutations": 100})
+    assert r.status_code == 200, r.text
+    warnings = " | ".join(r.json()["warnings"])
+    assert "different worlds" in warnings and "'michel'" in warnings
+    assert "different trial counts" in warnings
+    assert {v["verdict"] for v in r.json()["indicators"].values()} <= {
+        "different",
+        "inconclusive",
+        "too few trials",
+    }  # 6 and 8 trials: never "same"
+
+    check = c.post(
+        "/api/compare/check", json={"experiments": [base, longer, coarser, other_world]}
+    ).json()
+    assert check["baseline"] == base
+    assert [(p["experiment"], p["testable"]) for p in check["pairs"]] == [
+        (longer, False),
+        (coarser, False),
+        (other_world, True),
+    ]
+    assert "different trial lengths" in check["pairs"][0]["problems"][0]
+    assert check["pairs"][2]["problems"] == [] and check["pairs"][2]["warnings"]
 
 
 def test_summary_uses_the_last_periods(paused_api: Api) -> None:

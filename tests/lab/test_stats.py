@@ -15,10 +15,12 @@ from statsmodels.formula.api import ols
 from statsmodels.stats.anova import anova_lm
 
 from lab.stats import (
+    MIN_TRIALS_SAME,
     Z95,
     RanovaResult,
     curve_stats,
     draw_selections,
+    format_p,
     ranova,
     summary,
     two_way_anova,
@@ -249,7 +251,7 @@ def test_ranova_reports_parametric_p_and_metadata() -> None:
         7,
         4,
     )
-    assert result.verdict == verdict(result.p_controller, result.p_interaction)
+    assert result.verdict == verdict(result.p_controller, result.p_interaction, trials=(6, 7))
 
 
 def null_rejection_rates(
@@ -307,11 +309,30 @@ def test_clearly_different_controllers_get_verdict_different() -> None:
 
 
 def test_identical_constant_curves_are_the_same() -> None:
-    a = np.tile([0.1, 0.2, 0.3], (5, 1))
+    a = np.tile([0.1, 0.2, 0.3], (MIN_TRIALS_SAME, 1))
     result = ranova(a, a.copy(), permutations=200, seed=0)
     assert (result.f_controller, result.f_interaction) == (0.0, 0.0)
     assert (result.p_controller, result.p_interaction) == (1.0, 1.0)
     assert result.verdict == "same"
+
+
+def test_same_needs_ten_trials_per_side() -> None:
+    """Nothing rejected with 5 trials a side is "too few trials", not "same"; a difference
+    found with few trials is still "different"."""
+    a = np.tile([0.1, 0.2, 0.3], (5, 1))
+    assert ranova(a, a.copy(), permutations=200, seed=0).verdict == "too few trials"
+    assert verdict(0.5, 0.5, trials=(MIN_TRIALS_SAME - 1, 100)) == "too few trials"
+    assert verdict(0.5, 0.5, trials=(MIN_TRIALS_SAME, MIN_TRIALS_SAME)) == "same"
+    assert verdict(0.0, 0.0, trials=(3, 3)) == "different"
+    assert verdict(0.01, 0.5, trials=(3, 3)) == "inconclusive"
+
+
+def test_a_p_value_at_the_permutation_floor_is_below_one_over_k() -> None:
+    assert format_p(0.0, 10_000) == "< 1e-4"
+    assert format_p(0.0, 100_000) == "< 1e-5"
+    assert format_p(0.0, 5_000) == "< 2e-4"
+    assert format_p(0.0312, 10_000) == "0.031"
+    assert format_p(0.0) == "0"
 
 
 def test_constant_but_different_groups_are_perfectly_separated() -> None:
