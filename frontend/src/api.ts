@@ -20,6 +20,8 @@ export type Presets = Schemas['PresetsPublic'];
 export type CompareRequest = Schemas['CompareRequest'];
 export type CompareResponse = Schemas['CompareResponse'];
 export type Comparison = Schemas['Comparison'];
+export type CompareCheck = Schemas['CompareCheckResponse'];
+export type PairCheck = Schemas['PairCheck'];
 /** The data of an SSE event (documented inline on the events routes, not as a component). */
 export type ProgressEvent =
   operations['all_events_api_events_get']['responses'][200]['content']['text/event-stream'];
@@ -184,6 +186,9 @@ export const api = {
   listPresets: (o?: RequestOptions) => request<Presets>('GET', apiPath('/api/presets'), undefined, o),
   compare: (body: CompareRequest, o?: RequestOptions) =>
     request<CompareResponse>('POST', apiPath('/api/compare'), body, o),
+  /** Before the tests: can each experiment be tested against the first, and how do they differ. */
+  compareCheck: (experiments: number[], o?: RequestOptions) =>
+    request<CompareCheck>('POST', apiPath('/api/compare/check'), { experiments }, o),
 };
 
 /** An event stream's URL. EventSource cannot send an Authorization header, so a stored token

@@ -35,3 +35,17 @@ export function withAlpha(hex: string, alpha: number): string {
 
 /** Runs of the same controller share a colour and differ in dash (report.py's line styles). */
 export const DASHES: readonly (number[] | undefined)[] = [undefined, [8, 4], [2, 3], [8, 3, 2, 3]];
+
+/**
+ * Kelly's (1965) colours of maximum contrast, without white and black: 20 hues that stay
+ * distinguishable side by side, for comparisons where the preset colours would repeat (the
+ * same controller twice) or crowd (more than ten experiments, where tab10's and tab20's hues
+ * pair up).
+ */
+export const CATEGORICAL_20: readonly string[] = [
+  '#f3c300', '#875692', '#f38400', '#a1caf1', '#be0032', '#c2b280', '#848482', '#008856',
+  '#e68fac', '#0067a5', '#f99379', '#604e97', '#f6a600', '#b3446c', '#dcd300', '#882d17',
+  '#8db600', '#654522', '#e25822', '#2b3d26',
+];
+/** Up to this many different controllers keep their preset colours on the compare page. */
+export const PRESET_COLOUR_LIMIT = 10;

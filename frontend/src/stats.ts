@@ -52,9 +52,17 @@ export function fmtMeanCi(mean: number | null | undefined, ci: number | null | u
     : `${fmtNum(mean, digits)} ± ${fmtNum(ci, digits)}`;
 }
 
-export function fmtP(p: number | null | undefined): string {
+/**
+ * A p-value as text. A permutation p of 0 only says no relabelling reached the observed F: with
+ * K permutations it reads "< 1/K" ("< 1e-4" for K = 10,000), never "0" (lab.stats.format_p).
+ */
+export function fmtP(p: number | null | undefined, permutations?: number | null): string {
   if (p === null || p === undefined || !Number.isFinite(p)) return '—';
-  if (p === 0) return '0';
+  if (p === 0) {
+    if (!permutations) return '0';
+    const [mantissa, exponent] = (1 / permutations).toExponential(0).split('e');
+    return `< ${mantissa}e${Number(exponent)}`;
+  }
   if (p < 1e-4) return p.toExponential(1);
   return p < 0.01 ? p.toFixed(4) : p.toFixed(3);
 }

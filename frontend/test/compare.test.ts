@@ -3,6 +3,7 @@ import type { Experiment, Summary } from '../src/api';
 import { tableToCsv } from '../src/csv';
 import { parseIds, paperTable, styleItems } from '../src/pages/compare';
 import { LAB } from '../src/paper';
+import { CATEGORICAL_20 } from '../src/colors';
 import { parseRoute } from '../src/main';
 
 const exp = (id: number, preset: string | null, name = preset ?? 'custom') =>
@@ -18,11 +19,33 @@ describe('compare page helpers', () => {
     expect(parseIds(null)).toEqual([]);
   });
 
-  it('colours by controller and dashes repeats', () => {
-    const s = styleItems([exp(1, 'ebii'), exp(2, 'eb'), exp(3, 'ebii')]);
-    expect(s.map((x) => x.color)).toEqual(['#1f77b4', '#ff7f0e', '#1f77b4']);
-    expect(s[0].dash).toBeUndefined();
-    expect(s[2].dash).toEqual([8, 4]);
+  it('colours by controller while they are distinct and few, else by position from 20 colours', () => {
+    const s = styleItems([exp(1, 'ebii'), exp(2, 'eb')]);
+    expect(s.map((x) => x.color)).toEqual(['#1f77b4', '#ff7f0e']);
+    const repeat = styleItems([exp(1, 'ebii'), exp(2, 'eb'), exp(3, 'ebii')]);
+    expect(new Set(repeat.map((x) => x.color)).size).toBe(3);
+    const many = styleItems(Array.from({ length: 20 }, (_, i) => exp(i + 1, LAB.tables.flatMap((t) => t.rows.map((r) => r.preset)).filter((p, j, a) => a.indexOf(p) === j)[i])));
+    expect(many.map((x) => x.color)).toEqual([...CATEGORICAL_20]);
+    expect(many.every((x) => x.dash === undefined)).toBe(true);
+  });
+
+  it('has 20 colours that differ pairwise by at least ΔE 15 (CIE76) and show on white', () => {
+    const lab = (hex: string) => {
+      const lin = [1, 3, 5].map((i) => parseInt(hex.slice(i, i + 2), 16) / 255).map((c) => (c > 0.04045 ? ((c + 0.055) / 1.055) ** 2.4 : c / 12.92));
+      const [x, y, z] = [
+        (0.4124 * lin[0] + 0.3576 * lin[1] + 0.1805 * lin[2]) / 0.95047,
+        0.2126 * lin[0] + 0.7152 * lin[1] + 0.0722 * lin[2],
+        (0.0193 * lin[0] + 0.1192 * lin[1] + 0.9505 * lin[2]) / 1.08883,
+      ].map((t) => (t > 216 / 24389 ? Math.cbrt(t) : (24389 / 27 * t + 16) / 116));
+      return [116 * y - 16, 500 * (x - y), 200 * (y - z)];
+    };
+    const pts = CATEGORICAL_20.map(lab);
+    let min = Infinity;
+    for (let i = 0; i < pts.length; i++)
+      for (let j = i + 1; j < pts.length; j++) min = Math.min(min, Math.hypot(...pts[i].map((v, k) => v - pts[j][k])));
+    expect(new Set(CATEGORICAL_20).size).toBe(20);
+    expect(min).toBeGreaterThanOrEqual(15);
+    expect(Math.max(...pts.map((p) => p[0]))).toBeLessThan(90); // no colour near white
   });
 
   it('lays out Table 3 with the paper’s values beside ours', () => {

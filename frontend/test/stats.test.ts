@@ -45,6 +45,9 @@ describe('formatting', () => {
   });
   it('formats p-values, durations and step counts', () => {
     expect(fmtP(0)).toBe('0');
+    expect(fmtP(0, 10_000)).toBe('< 1e-4');
+    expect(fmtP(0, 100_000)).toBe('< 1e-5');
+    expect(fmtP(0.0042, 10_000)).toBe('0.0042');
     expect(fmtP(0.00001)).toBe('1.0e-5');
     expect(fmtP(0.0042)).toBe('0.0042');
     expect(fmtP(0.31)).toBe('0.310');

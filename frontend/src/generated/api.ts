@@ -11,7 +11,7 @@ export interface paths {
         };
         /**
          * List Experiments
-         * @description A page of experiments, newest first, with the total count.
+         * @description A page of experiments, newest first, with the total count of those matching.
          */
         get: operations["list_experiments_api_experiments_get"];
         put?: never;
@@ -259,6 +259,28 @@ export interface paths {
         patch?: never;
         trace?: never;
     };
+    "/api/compare/check": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        get?: never;
+        put?: never;
+        /**
+         * Compare Check
+         * @description Before any test runs: can each experiment be tested against the first (same trial
+         *     length and periods, two complete trials a side), and how else do they differ (world,
+         *     trial count, summary window)? In words, from the stored specs only.
+         */
+        post: operations["compare_check_api_compare_check_post"];
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
     "/api/compare": {
         parameters: {
             query?: never;
@@ -271,7 +293,10 @@ export interface paths {
         /**
          * Compare
          * @description RANOVA (permutation) and two-way ANOVA p-values of A vs B and the paper's verdict, per
-         *     indicator, over the trials of each experiment that have every period.
+         *     indicator, over the trials of each experiment that have every period. Experiments that
+         *     cannot be tested together (different trial lengths or periods, fewer than two complete
+         *     trials) are a 422 saying why; other differences come back as `warnings`. Results are
+         *     cached while neither experiment changes (a completed one never does).
          */
         post: operations["compare_api_compare_post"];
         delete?: never;
@@ -535,6 +560,44 @@ export interface components {
             success_window: "trigger" | "interval";
         };
         /**
+         * CompareCheckRequest
+         * @description Experiments to be compared, the first one the baseline.
+         * @example {
+         *       "experiments": [
+         *         1,
+         *         2,
+         *         3
+         *       ]
+         *     }
+         */
+        CompareCheckRequest: {
+            /**
+             * Experiments
+             * @description Experiment ids; each of the others is checked against the first.
+             */
+            experiments: number[];
+        };
+        /**
+         * CompareCheckResponse
+         * @description Per experiment after the first: can it be tested against the baseline?
+         * @example {
+         *       "baseline": 1,
+         *       "pairs": []
+         *     }
+         */
+        CompareCheckResponse: {
+            /**
+             * Baseline
+             * @description The first experiment.
+             */
+            baseline: number;
+            /**
+             * Pairs
+             * @description One entry per other experiment, in the order asked.
+             */
+            pairs: components["schemas"]["PairCheck"][];
+        };
+        /**
          * CompareRequest
          * @description Two experiments to compare with the paper's tests (spec §10.2–10.3).
          * @example {
@@ -594,6 +657,13 @@ export interface components {
             indicators: {
                 [key: string]: components["schemas"]["Comparison"];
             };
+            /**
+             * Warnings
+             * @description How A and B differ besides the controller (world, trial count, summary window), in
+             *     words: the tests ran, but a difference may not be the controllers'.
+             * @default []
+             */
+            warnings: string[];
         };
         /**
          * Comparison
@@ -648,10 +718,11 @@ export interface components {
             /**
              * Verdict
              * @description Paper §5.3: different iff both RANOVA nulls are rejected at p < 0.0001, the same iff
-             *     neither is at p < 0.05.
+             *     neither is at p < 0.05 — and then only with at least 10 trials per side (fewer: "too few
+             *     trials", since the test could hardly have seen a difference).
              * @enum {string}
              */
-            verdict: "different" | "same" | "inconclusive";
+            verdict: "different" | "same" | "inconclusive" | "too few trials";
             /**
              * N
              * @description Complete trials of A and B that entered the tests.
@@ -1729,6 +1800,40 @@ export interface components {
             detail: string;
         };
         /**
+         * PairCheck
+         * @description Whether one experiment can be tested against the baseline, and why not.
+         * @example {
+         *       "experiment": 2,
+         *       "problems": [
+         *         "different trial lengths: experiment 1 has 3,000,000 steps per trial, experiment 2 100,000"
+         *       ],
+         *       "testable": false,
+         *       "warnings": []
+         *     }
+         */
+        PairCheck: {
+            /**
+             * Experiment
+             * @description The experiment checked against the baseline.
+             */
+            experiment: number;
+            /**
+             * Testable
+             * @description True when POST /api/compare can test it against the baseline.
+             */
+            testable: boolean;
+            /**
+             * Problems
+             * @description Why it cannot be tested against the baseline, in words (empty when it can).
+             */
+            problems: string[];
+            /**
+             * Warnings
+             * @description How it differs from the baseline besides the controller, in words.
+             */
+            warnings: string[];
+        };
+        /**
          * PeriodPublic
          * @description The indicators of one trial × period.
          * @example {
@@ -2164,7 +2269,7 @@ export interface components {
          *       "heartbeat": "2025-01-01T12:00:05Z",
          *       "index": 0,
          *       "periods_done": 5,
-         *       "seed": 1234,
+         *       "seed": "7224678797418390616",
          *       "status": "running"
          *     }
          */
@@ -2176,9 +2281,10 @@ export interface components {
             index: number;
             /**
              * Seed
-             * @description The trial's seed, derived from (root seed, index).
+             * @description The trial's seed, derived from (root seed, index), as a decimal string: trial seeds are
+             *     64-bit integers above 2^53, which a JSON number loses in JavaScript and most JSON parsers.
              */
-            seed: number;
+            seed: string;
             /**
              * Status
              * @description queued, running, completed, failed or cancelled.
@@ -2432,6 +2538,8 @@ export interface operations {
                 status?: ("queued" | "running" | "completed" | "failed" | "cancelled") | null;
                 /** @description Only this controller preset. */
                 preset?: string | null;
+                /** @description Only experiments whose name or preset contains this text (any case). */
+                q?: string | null;
             };
             header?: never;
             path?: never;
@@ -3249,6 +3357,57 @@ export interface operations {
                 };
                 content: {
                     "application/json": components["schemas"]["Message"];
+                };
+            };
+        };
+    };
+    compare_check_api_compare_check_post: {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        requestBody: {
+            content: {
+                "application/json": components["schemas"]["CompareCheckRequest"];
+            };
+        };
+        responses: {
+            /** @description Successful Response */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["CompareCheckResponse"];
+                };
+            };
+            /** @description Missing or invalid API token. */
+            401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description Not found. */
+            404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description Invalid input; names the field. */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ValidationProblem"];
                 };
             };
         };

@@ -4,12 +4,13 @@
 import {
   api,
   controllerName,
+  type CompareCheck,
   type CompareResponse,
   type Curves,
   type Experiment,
   type Summary,
 } from '../api';
-import { controllerColor, DASHES } from '../colors';
+import { CATEGORICAL_20, controllerColor, DASHES, PRESET_COLOUR_LIMIT } from '../colors';
 import { chartGrid, type ChartGrid, type CurveSource } from '../curves';
 import { card, clear, controllerSwatch, csvButton, errorBox, h, statusBadge } from '../dom';
 import { INDICATORS, LAB, rowFor, tableHeading, type PaperCell, type PaperTable } from '../paper';
@@ -35,15 +36,18 @@ export function parseIds(q: string | null): number[] {
   return out;
 }
 
-/** Colour per controller; repeated controllers get the next dash (like lab/report.py). */
+/**
+ * Colour per controller (lab/report.py's) while at most PRESET_COLOUR_LIMIT different
+ * controllers are compared; a repeated controller, or more experiments than that, get
+ * CATEGORICAL_20's colours by position instead, so every curve stays distinguishable.
+ */
 export function styleItems(exps: Experiment[]): { color: string; dash?: number[] }[] {
-  const seen = new Map<string, number>();
-  return exps.map((e) => {
-    const name = controllerName(e);
-    const k = seen.get(name) ?? 0;
-    seen.set(name, k + 1);
-    return { color: controllerColor(name), dash: DASHES[k % DASHES.length] };
-  });
+  const names = exps.map(controllerName);
+  const byPreset = new Set(names).size === names.length && names.length <= PRESET_COLOUR_LIMIT;
+  return names.map((name, i) =>
+    byPreset
+      ? { color: controllerColor(name) }
+      : { color: CATEGORICAL_20[i % CATEGORICAL_20.length], dash: DASHES[Math.floor(i / CATEGORICAL_20.length) % DASHES.length] });
 }
 
 function ours(item: Item, k: string): HTMLElement {
@@ -57,9 +61,14 @@ function paperTd(cell: PaperCell | undefined): HTMLElement {
   return h('td', { class: 'paper', 'data-csv': JSON.stringify([cell.mean, cell.ci95]) }, fmtMeanCi(cell.mean, cell.ci95));
 }
 
+/** The item's colour on the page (its curve's), which is not always its preset colour. */
+function swatch(item: Item): HTMLElement {
+  return h('span', { class: 'swatch', style: `background:${item.color}`, 'aria-hidden': 'true' });
+}
+
 function nameCell(item: Item, label?: string): HTMLElement {
   return h('th', { scope: 'row', 'data-csv': label ? `${label} (${item.label})` : item.label },
-    controllerSwatch(controllerName(item.exp)), ' ', label ?? item.label,
+    swatch(item), ' ', label ?? item.label,
     label ? h('div', { class: 'muted small' }, item.label) : null);
 }
 
@@ -102,13 +111,20 @@ function otherTable(items: Item[]): HTMLTableElement | null {
     h('tbody', null, items.map((it) => h('tr', { 'data-id': it.exp.id }, nameCell(it), INDICATORS.map((k) => ours(it, k))))));
 }
 
+/** What the compare page knows of a pair before, or instead of, its tests. */
+export type PairResult = CompareResponse | Error | { notTested: string[] };
+
 /** One row per experiment tested against the baseline, one cell per indicator. */
-function verdictTable(items: Item[], results: Map<number, CompareResponse | Error>): HTMLTableElement {
+function verdictTable(items: Item[], results: Map<number, PairResult>): HTMLTableElement {
   const base = items[0];
   const cols = INDICATORS;
   const rows = items.slice(1).map((it) => {
     const r = results.get(it.exp.id);
-    const name = h('th', { scope: 'row', 'data-csv': it.label }, controllerSwatch(controllerName(it.exp)), ' ', it.label);
+    const name = h('th', { scope: 'row', 'data-csv': it.label }, swatch(it), ' ', it.label);
+    if (r && 'notTested' in r)
+      return h('tr', { 'data-id': it.exp.id, class: 'not-tested' }, name,
+        h('td', { colspan: cols.length + 2, class: 'not-tested' },
+          h('strong', null, 'Not tested: '), `${r.notTested.join('; ')}.`));
     if (!r || r instanceof Error)
       return h('tr', { 'data-id': it.exp.id }, name,
         h('td', { colspan: cols.length + 2, class: r ? 'error-text' : 'muted' }, r ? r.message : 'running the tests…'));
@@ -119,13 +135,13 @@ function verdictTable(items: Item[], results: Map<number, CompareResponse | Erro
         if (!c) return h('td', { class: 'muted', 'data-csv': JSON.stringify(['', '', '', '', '']) }, '—');
         return h('td', {
           class: 'test', 'data-indicator': k,
-          title: `two-way ANOVA: p(controller) ${fmtP(c.anova_p_controller)}, p(interaction) ${fmtP(c.anova_p_interaction)}; F ${c.f_controller?.toFixed(2) ?? '—'} / ${c.f_interaction?.toFixed(2) ?? '—'}`,
+          title: `two-way ANOVA: p(controller) ${fmtP(c.anova_p_controller)}, p(interaction) ${fmtP(c.anova_p_interaction)}; F ${c.f_controller?.toFixed(2) ?? '—'} / ${c.f_interaction?.toFixed(2) ?? '—'}${c.verdict === 'too few trials' ? `; nothing rejected, but "same" needs at least 10 trials per side (here ${c.n.join(' and ')})` : ''}`,
           'data-csv': JSON.stringify([c.verdict, c.ranova_p_controller, c.ranova_p_interaction, c.anova_p_controller, c.anova_p_interaction]),
         },
-        h('span', { class: `verdict verdict-${c.verdict}` }, c.verdict),
-        h('div', { class: 'pvals' }, `p ${fmtP(c.ranova_p_controller)} · ${fmtP(c.ranova_p_interaction)}`));
+        h('span', { class: `verdict verdict-${c.verdict.replace(/ /g, '-')}` }, c.verdict),
+        h('div', { class: 'pvals' }, `p ${fmtP(c.ranova_p_controller, c.permutations)} · ${fmtP(c.ranova_p_interaction, c.permutations)}`));
       }),
-      h('td', { class: 'num' }, any ? any.n.join(' vs ') : ''),
+      h('td', { class: 'num', title: 'complete trials that entered the tests: baseline vs this one' }, any ? `${any.n[0]} vs ${any.n[1]}` : ''),
       h('td', { class: 'num' }, any ? String(any.periods) : ''));
   });
   return h('table', { class: 'grid verdicts', 'data-testid': 'verdicts' },
@@ -206,7 +222,18 @@ export const comparePage: Page = (root, route) => {
     }
     if (!alive) return;
     ids = items.map((i) => i.exp.id);
-    const results = new Map<number, CompareResponse | Error>();
+    const results = new Map<number, PairResult>();
+    // Before any test: which experiments cannot be tested against the baseline, and why.
+    let check: CompareCheck;
+    try {
+      check = await api.compareCheck(ids);
+    } catch (err) {
+      if (alive) clear(resultsSlot, errorBox(`Could not check the experiments: ${(err as Error).message}`));
+      return;
+    }
+    if (!alive) return;
+    for (const p of check.pairs) if (!p.testable) results.set(p.experiment, { notTested: [...p.problems, ...p.warnings] });
+    const warnings = check.pairs.flatMap((p) => [...(p.testable ? [] : p.problems), ...p.warnings]);
     const verdictSlot = h('div', { class: 'table-wrap' });
     let verdictEl: HTMLTableElement | null = null;
     const tables: { title: string; el: HTMLTableElement }[] = [];
@@ -226,6 +253,9 @@ export const comparePage: Page = (root, route) => {
       verdictEl = verdictTable(items, results);
       clear(verdictSlot, verdictEl);
       clear(resultsSlot,
+        warnings.length ? h('div', { class: 'alert warn', role: 'alert', 'data-testid': 'compare-warnings' },
+          h('strong', null, `These experiments differ besides the controller (baseline ${items[0].label}):`),
+          h('ul', null, warnings.map((w) => h('li', null, w)))) : null,
         card('Learning curves', chartsSlot, [], { 'data-testid': 'curves' }),
         card(['Summary beside the paper ', h('span', { class: 'muted small' }, `each trial's mean over its last ${s0.last_steps.toLocaleString('en-US')} steps; mean ± 95 % CI across trials`)],
           tables.map((t, i) => h('div', { class: 'paper-block' },
@@ -238,11 +268,12 @@ export const comparePage: Page = (root, route) => {
     }, { experiments: items.length });
 
     // The tests, baseline vs each other experiment (two at a time: they are CPU-bound).
-    const queue = items.slice(1);
+    const queue = items.slice(1).filter((it) => !results.has(it.exp.id));
     const worker = async () => {
       for (let it = queue.shift(); it && alive; it = queue.shift()) {
         try {
-          results.set(it.exp.id, await api.compare({ experiments: [items[0].exp.id, it.exp.id], permutations, seed: 0 }));
+          const r = await api.compare({ experiments: [items[0].exp.id, it.exp.id], permutations, seed: 0 });
+          results.set(it.exp.id, r);
         } catch (err) {
           results.set(it.exp.id, err as Error);
         }
