@@ -11,6 +11,8 @@ import anyio
 from fastapi import FastAPI
 from fastapi.exceptions import RequestValidationError
 from fastapi.middleware.cors import CORSMiddleware
+from fastapi.openapi.docs import get_swagger_ui_html
+from fastapi.responses import HTMLResponse
 from fastapi.staticfiles import StaticFiles
 
 from backend import live_proxy
@@ -53,8 +55,14 @@ def create_app(
                 await anyio.to_thread.run_sync(services.stop)
 
     app = FastAPI(
-        title="ALEC Lab", version=code_version(), description=DESCRIPTION, lifespan=lifespan
+        title="ALEC Lab",
+        version=code_version(),
+        description=DESCRIPTION,
+        lifespan=lifespan,
+        docs_url=None,  # FastAPI's own /docs and /redoc load their scripts from a CDN
+        redoc_url=None,
     )
+    _install_docs(app)
     app.state.services = services
     app.add_exception_handler(RequestValidationError, validation_handler)
     if settings.cors_origins:
@@ -79,6 +87,35 @@ def create_app(
 
 
 FRONTEND = Path(__file__).resolve().parent.parent / "frontend" / "dist"
+SWAGGER = "/swagger"
+"""Where the dashboard build puts Swagger UI's assets (frontend/scripts/copy-swagger.mjs, from
+the swagger-ui-dist package): served by the app itself, so /docs works offline."""
+
+
+def _install_docs(app: FastAPI) -> None:
+    """/docs: Swagger UI from the app's own files; without the dashboard build, a page that
+    says how to get it (and where the OpenAPI document is), never a CDN."""
+
+    @app.get("/docs", include_in_schema=False)
+    async def docs() -> HTMLResponse:
+        if not (FRONTEND / SWAGGER.strip("/") / "swagger-ui-bundle.js").is_file():
+            return HTMLResponse(
+                "<!doctype html><title>ALEC Lab API</title><h1>ALEC Lab API</h1>"
+                "<p>The interactive docs need the dashboard build (<code>make setup-frontend"
+                "</code>). The OpenAPI document is at <a href='/openapi.json'>/openapi.json</a>."
+                "</p>"
+            )
+        return get_swagger_ui_html(
+            openapi_url=app.openapi_url or "/openapi.json",
+            title=f"{app.title} — API",
+            swagger_js_url=f"{SWAGGER}/swagger-ui-bundle.js",
+            swagger_css_url=f"{SWAGGER}/swagger-ui.css",
+            swagger_favicon_url=f"{SWAGGER}/favicon-32x32.png",
+            # Swagger UI's default validator badge fetches an image from the internet.
+            swagger_ui_parameters={"validatorUrl": None},
+        )
+
+
 READS_WITHOUT_TOKEN = ("get", "head")
 READ_POSTS = ("/api/compare", "/api/compare/check")
 

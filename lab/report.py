@@ -31,7 +31,7 @@ from lab.paper import (
     Text,
     Value,
 )
-from lab.spec import INDICATORS
+from lab.spec import INDICATORS, clip_to_range
 from lab.stats import FloatArray, across_trials, curve_stats, summary
 
 if TYPE_CHECKING:
@@ -438,9 +438,10 @@ def _plot_indicator(
         if run.trials >= 2:
             stats = curve_stats(values)
             mean = stats.mean
-            ax.fill_between(
-                x, mean - stats.ci95, mean + stats.ci95, color=color, alpha=BAND_ALPHA, lw=0
-            )
+            # The band stays inside the indicator's range (energy 0–1, …); tables do not clip.
+            lower = clip_to_range(indicator, mean - stats.ci95)
+            upper = clip_to_range(indicator, mean + stats.ci95)
+            ax.fill_between(x, lower, upper, color=color, alpha=BAND_ALPHA, lw=0)
         else:
             mean = values[0]
         ax.plot(x, mean, color=color, linestyle=style, label=label)

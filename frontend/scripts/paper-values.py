@@ -16,7 +16,7 @@ from typing import Any
 from agent.spec import BEHAVIOURS, INPUTS
 from lab import report
 from lab.paper import FIGURES, TABLES, Cell, Text, Value
-from lab.spec import INDICATORS
+from lab.spec import INDICATOR_RANGES, INDICATORS
 from sim.spec import WORLD_PRESETS
 
 
@@ -37,6 +37,7 @@ def main() -> None:
         "preset_colors": dict(report.PRESET_COLORS),
         "fallback_colors": list(report._FALLBACK_COLORS),
         "band_alpha": report.BAND_ALPHA,
+        "indicator_ranges": {k: list(v) for k, v in INDICATOR_RANGES.items()},
         "worlds": sorted(WORLD_PRESETS),
         "rule_inputs": list(INPUTS),
         "behaviours": list(BEHAVIOURS),

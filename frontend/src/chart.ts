@@ -6,7 +6,7 @@ import 'uplot/dist/uPlot.min.css';
 import { withAlpha } from './colors';
 import { download } from './csv';
 import { h } from './dom';
-import { indicatorAxis, indicatorTitle, indicatorUnit, LAB } from './paper';
+import { indicatorAxis, indicatorRange, indicatorTitle, indicatorUnit, LAB } from './paper';
 import { band, fmtMeanCi, digitsFor, stepScale } from './stats';
 
 export interface CurveSeries {
@@ -51,7 +51,7 @@ interface Layout {
   means: { col: number; s: CurveSeries }[];
 }
 
-function layout(list: CurveSeries[]): Layout {
+function layout(list: CurveSeries[], indicator: string): Layout {
   const tables: uPlot.AlignedData[] = [];
   const series: uPlot.Series[] = [{ label: 'steps' }];
   const bands: uPlot.Band[] = [];
@@ -59,7 +59,7 @@ function layout(list: CurveSeries[]): Layout {
   let col = 1;
   const trialAlpha = list.length > 1 ? 0.3 : 0.35;
   for (const s of list) {
-    const { lower, upper } = band(s.mean, s.ci95);
+    const { lower, upper } = band(s.mean, s.ci95, indicatorRange(indicator));
     const cols: (number | null)[][] = [];
     for (const t of s.trials ?? []) {
       cols.push(t);
@@ -96,7 +96,7 @@ export function curveChart(
   container.append(el);
   png.addEventListener('click', () => download(`${options.filename ?? 'curve'}-${indicator}.png`, chart.toPng()));
 
-  let current = layout(list);
+  let current = layout(list, indicator);
   const width = () => Math.max(280, Math.floor(plotEl.clientWidth || container.clientWidth || 560));
 
   const build = (lay: Layout): uPlot => {
@@ -158,7 +158,7 @@ export function curveChart(
     },
     setSeries(next) {
       list = next;
-      current = layout(next);
+      current = layout(next, indicator);
       plot.destroy();
       plot = build(current);
     },

@@ -25,6 +25,7 @@ interface LabData {
   preset_colors: Record<string, string>;
   fallback_colors: string[];
   band_alpha: number;
+  indicator_ranges: Record<string, (number | null)[]>;
   worlds: string[];
   rule_inputs: string[];
   behaviours: string[];
@@ -40,6 +41,11 @@ export const indicatorTitle = (k: string): string => LAB.indicator_titles[k] ?? 
 export const indicatorAxis = (k: string): string => LAB.indicator_axes[k] ?? k;
 /** The unit part of report.py's axis label ("energy (mean level, 0–1)" → "mean level, 0–1"). */
 export const indicatorUnit = (k: string): string => /\(([^)]*)\)\s*$/.exec(indicatorAxis(k))?.[1] ?? indicatorAxis(k);
+/** The values an indicator can take (lab.spec.INDICATOR_RANGES): CI bands are clipped to it. */
+export function indicatorRange(k: string): readonly [number | null, number | null] {
+  const r = LAB.indicator_ranges[k];
+  return r ? [r[0] ?? null, r[1] ?? null] : [null, null];
+}
 export const tableHeading = (k: string): string => LAB.table_headings[k] ?? indicatorTitle(k);
 
 /** The paper's rows for a preset, by table number (like `lab.paper.paper_rows`). */

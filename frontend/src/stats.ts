@@ -2,16 +2,25 @@
 // computed on the server; nothing here estimates anything).
 import type { CurveStats, Curves } from './api';
 
-/** Lower and upper edges of the 95 % CI band: mean ∓ ci95, null where either is unknown. */
-export function band(mean: readonly (number | null)[], ci95: readonly (number | null)[]) {
+/** An indicator's possible values (lab.spec.INDICATOR_RANGES); null = unbounded. */
+export type Range = readonly [number | null, number | null];
+
+/**
+ * Lower and upper edges of the 95 % CI band: mean ∓ ci95, null where either is unknown, clipped
+ * to the indicator's `range` (a band past energy 1 or below 0 collisions shows impossible
+ * values; the tables keep the unclipped numbers).
+ */
+export function band(mean: readonly (number | null)[], ci95: readonly (number | null)[], range: Range = [null, null]) {
+  const [lo, hi] = range;
+  const clip = (v: number) => Math.min(hi ?? Infinity, Math.max(lo ?? -Infinity, v));
   const lower: (number | null)[] = [];
   const upper: (number | null)[] = [];
   for (let i = 0; i < mean.length; i++) {
     const m = mean[i];
     const c = ci95[i];
     const ok = m !== null && m !== undefined && c !== null && c !== undefined && Number.isFinite(m) && Number.isFinite(c);
-    lower.push(ok ? m - c : null);
-    upper.push(ok ? m + c : null);
+    lower.push(ok ? clip(m - c) : null);
+    upper.push(ok ? clip(m + c) : null);
   }
   return { lower, upper };
 }

@@ -10,6 +10,14 @@ describe('band', () => {
   it('keeps lengths aligned with the input', () => {
     expect(band([], []).lower).toEqual([]);
   });
+  it('clips the band to the indicator’s range (energy 0–1, distance ≥ 0)', () => {
+    const energy = band([0.95, 0.02], [0.1, 0.05], [0, 1]);
+    expect(energy.upper[0]).toBe(1);
+    expect(energy.lower[1]).toBe(0);
+    expect(energy.lower[0]).toBeCloseTo(0.85);
+    expect(band([0.1], [0.3], [0, null]).lower).toEqual([0]);
+    expect(band([0.1], [0.3], [0, null]).upper[0]).toBeCloseTo(0.4);
+  });
 });
 
 describe('x axis', () => {

@@ -412,3 +412,35 @@ def test_load_results_checks_rule_counts(tmp_path: Path, value: object, message:
     path = write(tmp_path / "bad.json", doc)
     with pytest.raises(ResultsFormatError, match=re.escape(f"{path}: {message}")):
         load_results(path)
+
+
+def test_figure_bands_stay_inside_each_indicators_range() -> None:
+    """Energy near 1 and collisions near 0 have CIs that reach past the range; the figure's
+    band stops at the bound, while the table cell keeps the unclipped mean ± CI."""
+    from matplotlib.figure import Figure
+
+    from lab.report import Results, _ours, _plot_indicator
+    from lab.stats import curve_stats
+
+    rng = np.random.default_rng(0)
+    curves = {
+        "energy": np.array([[1.0] * 6] * 3 + [[0.8] * 6]),  # mean 0.95, CI ± 0.098
+        "collisions": np.clip(rng.normal(0.3, 2.0, (4, 6)), 0.0, 100.0),
+        "distance": np.clip(rng.normal(0.05, 0.3, (4, 6)), 0.0, None),
+    }
+    run = Results(Path("x.json"), "ebii", 1000, 2, curves)
+    for indicator, (lo, hi) in {
+        "energy": (0.0, 1.0),
+        "collisions": (0.0, 100.0),
+        "distance": (0.0, np.inf),
+    }.items():
+        stats = curve_stats(curves[indicator])
+        edges = np.concatenate([stats.mean - stats.ci95, stats.mean + stats.ci95])
+        assert edges.min() < lo or edges.max() > hi, indicator  # the raw band leaves the range
+        ax = Figure().subplots()
+        _plot_indicator(ax, [run], ["ebii"], indicator, 1.0)
+        ys = np.concatenate([p.vertices[:, 1] for c in ax.collections for p in c.get_paths()])
+        assert ys.min() >= lo and ys.max() <= hi, indicator
+    cell = _ours(run, "energy")  # the table: unclipped
+    mean, ci = (float(x) for x in cell.split(" ± "))
+    assert mean + ci > 1.0
