@@ -17,7 +17,7 @@ from fastapi.staticfiles import StaticFiles
 
 from backend import live_proxy
 from backend.executors import Executor
-from backend.routes import experiments, misc
+from backend.routes import experiments, misc, paper
 from backend.services import Services, code_version
 from backend.settings import Settings
 from backend.validation import validation_handler
@@ -75,6 +75,7 @@ def create_app(
         )
     app.include_router(experiments.router)
     app.include_router(misc.api)
+    app.include_router(paper.router)
     app.include_router(misc.root)
     if settings.live:  # the live view's proxy (/live/, HTTP + websocket), API read rule
         live_proxy.install(app, settings.live_port, live_proxy.read_access(services))

@@ -616,3 +616,260 @@ class Health(BaseModel):
     """Worker processes (local) or concurrent batches (ray)."""
     workers_ready: int | None
     """Local workers that have started and imported the simulator (null for ray)."""
+
+
+# -- the paper page ------------------------------------------------------------------------------
+
+
+class PaperValue(BaseModel):
+    """A numeric cell: mean ± 95 % CI half-width (ci95 null from a single trial)."""
+
+    model_config = _config({"mean": 0.61, "ci95": 0.03, "n": 100})
+
+    mean: float
+    """Mean over trials of each trial's mean over its last summary periods."""
+    ci95: float | None
+    """Half-width of the 95 % CI."""
+    n: int | None = None
+    """Trials (ours; null for the paper's cells, which are over 100 trials)."""
+
+
+class PaperTableCell(BaseModel):
+    """Ours beside the paper's for one indicator of one row."""
+
+    model_config = _config(
+        {"ours": {"mean": 0.12, "ci95": 0.03, "n": 20}, "paper": {"mean": 0.61, "ci95": 0.03}}
+    )
+
+    ours: PaperValue | None
+    """Our value (null: not run, or the run has no such indicator)."""
+    paper: PaperValue | None = None
+    """The paper's value, when it printed a number."""
+    paper_text: str | None = None
+    """The paper's text, when it printed text ("8 bumping", "—")."""
+    differs: bool = False
+    """Ours and the paper's differ by more than both CIs together (the intervals do not
+    touch)."""
+
+
+class PaperTableRowPublic(BaseModel):
+    """One row as printed: a paper row, filled by one experiment or not run."""
+
+    model_config = _config(
+        {"label": "EBII", "section": "", "preset": "ebii", "experiment_id": 15, "cells": {}}
+    )
+
+    label: str
+    """The paper's row label (with the experiment where it needs naming)."""
+    section: str
+    """The sub-heading it sits under ("" for none)."""
+    preset: str
+    """The preset that reproduces the row."""
+    experiment_id: int | None
+    """The experiment that fills it (null: not run)."""
+    cells: dict[str, PaperTableCell]
+    """Indicator -> cell, for the table's indicators."""
+
+
+class PaperTablePublic(BaseModel):
+    """One of the paper's Tables 3–5 with ours beside the paper's."""
+
+    model_config = _config(
+        {"number": 3, "caption": "…", "indicators": ["energy"], "sections": [""], "rows": []}
+    )
+
+    number: int
+    caption: str
+    indicators: list[str]
+    """Columns, in the paper's order."""
+    sections: list[str]
+    """Row sub-headings in order ("" = none)."""
+    rows: list[PaperTableRowPublic]
+    """Rows in the paper's order."""
+
+
+class EndStatesPublic(BaseModel):
+    """How one trigger ablation's trials ended (Table 4's text cells), beside the paper's."""
+
+    model_config = _config(
+        {
+            "experiment_id": 13,
+            "label": "ebii-switch-no-prediction",
+            "trials": 20,
+            "moving": 3,
+            "bumping": 2,
+            "stationary": 15,
+            "paper": "8 bumping, 15 moving, 77 stationary",
+        }
+    )
+
+    experiment_id: int
+    label: str
+    trials: int
+    """Complete trials counted."""
+    moving: int
+    bumping: int
+    stationary: int
+    paper: str
+    """The paper's counts (of 100 trials), as spec §11.2 reads Table 4."""
+
+
+class PaperTest(BaseModel):
+    """One indicator of one of the paper's RANOVA comparisons, ours beside the paper's."""
+
+    model_config = _config(
+        {
+            "indicator": "energy",
+            "paper": "different",
+            "verdict": "different",
+            "agrees": True,
+            "p_controller": "< 1e-4",
+            "p_interaction": "< 1e-4",
+            "p_controller_anova": 1e-9,
+            "p_interaction_anova": 1e-7,
+            "n": [20, 20],
+        }
+    )
+
+    indicator: str
+    paper: str
+    """What the paper found ("different", "controller effect only")."""
+    verdict: Literal["different", "same", "inconclusive", "too few trials"]
+    """Our verdict by the paper's rule (§5.3), "too few trials" under 10 a side."""
+    agrees: bool
+    """Our RANOVA says what the paper says."""
+    p_controller: str
+    """RANOVA p of the controller effect as text ("< 1e-4" at the permutation floor)."""
+    p_interaction: str
+    """RANOVA p of the controller × period interaction as text."""
+    p_controller_anova: float
+    p_interaction_anova: float
+    n: list[int]
+    """Complete trials of each side."""
+
+
+class PaperComparisonPublic(BaseModel):
+    """One of the paper's controller pairs (spec §10.4)."""
+
+    model_config = _config(
+        {"a": "ebii", "b": "eb", "a_id": 15, "b_id": 4, "source": "§5.4.1", "tests": []}
+    )
+
+    a: str
+    b: str
+    a_id: int
+    b_id: int
+    source: str
+    tests: list[PaperTest]
+
+
+class ClaimCheckPublic(BaseModel):
+    """One check of a claim."""
+
+    model_config = _config(
+        {"text": "ebii energy > eb", "outcome": "fail", "detail": "0.12 vs 0.30, Welch p = 1e-5"}
+    )
+
+    text: str
+    outcome: Literal["pass", "fail", "inconclusive", "not run"]
+    detail: str
+    """The numbers behind the outcome."""
+
+
+class ClaimPublic(BaseModel):
+    """One of the paper's qualitative claims (spec §11.4), judged on the chosen experiments."""
+
+    model_config = _config(
+        {"number": 1, "text": "…", "source": "§5.4.1", "verdict": "not reproduced", "checks": []}
+    )
+
+    number: int
+    text: str
+    source: str
+    verdict: Literal["reproduced", "not reproduced", "inconclusive", "not run"]
+    checks: list[ClaimCheckPublic]
+
+
+class PaperGap(BaseModel):
+    """Where one experiment's value differs from the paper's by more than both CIs."""
+
+    model_config = _config(
+        {
+            "experiment_id": 15,
+            "table": 3,
+            "row": "EBII",
+            "indicator": "energy",
+            "ours": 0.12,
+            "paper": 0.61,
+            "text": "energy: ours 0.12, paper 0.61",
+        }
+    )
+
+    experiment_id: int
+    table: int
+    row: str
+    indicator: str
+    ours: float
+    paper: float
+    text: str
+    """One line: "energy: ours 0.12, paper 0.61"."""
+
+
+class PaperExperiment(BaseModel):
+    """An experiment the page is computed from."""
+
+    model_config = _config(
+        {"id": 15, "name": "ebii", "preset": "ebii", "world": "gadanho2003", "trials": 20}
+    )
+
+    id: int
+    name: str
+    preset: str | None
+    world: str
+    trials: int
+    """Complete trials that entered the tables."""
+
+
+class PaperPublic(BaseModel):
+    """The paper's Tables 3–5, RANOVA comparisons and claims, computed from experiments."""
+
+    model_config = _config(
+        {
+            "world": "gadanho2003",
+            "chosen": "default",
+            "experiments": [],
+            "tables": [],
+            "end_states": [],
+            "comparisons": [],
+            "claims": [],
+            "gaps": [],
+            "permutations": 10000,
+            "notes": "/api/paper/notes",
+        }
+    )
+
+    world: str
+    """The reproduction world (lab.reproduce.REPRODUCTION_WORLD): the default picks from it."""
+    chosen: Literal["default", "ids"]
+    """default: the newest complete experiment of each paper controller in that world;
+    ids: the experiments asked for."""
+    experiments: list[PaperExperiment]
+    tables: list[PaperTablePublic]
+    end_states: list[EndStatesPublic]
+    comparisons: list[PaperComparisonPublic]
+    claims: list[ClaimPublic]
+    gaps: list[PaperGap]
+    """Every cell where ours differs from the paper's by more than both CIs."""
+    permutations: int
+    """RANOVA permutations of the comparisons."""
+    notes: str
+    """Where the hand-written reproduction notes are (GET, Markdown)."""
+
+
+class NotesPublic(BaseModel):
+    """The hand-written reproduction notes (docs/reproduction-notes.md)."""
+
+    model_config = _config({"path": "docs/reproduction-notes.md", "markdown": "### The budget…"})
+
+    path: str
+    markdown: str

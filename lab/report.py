@@ -315,16 +315,43 @@ def run_labels(runs: Sequence[Results]) -> list[str]:
 # --- tables ---------------------------------------------------------------------------------
 
 
-def _ours(run: Results, indicator: str) -> str:
-    """Our table cell: the summary of the run's last periods, as the paper prints it."""
+@dataclass(frozen=True)
+class Ours:
+    """Our table cell: the mean over trials of each trial's mean over its last summary periods,
+    ± the 95 % CI half-width (None from a single trial)."""
+
+    mean: float
+    ci95: float | None
+    n: int
+
+
+def our_cell(run: Results, indicator: str) -> Ours | None:
+    """Our value for a table cell, or None when the run did not record the indicator."""
     if indicator not in run.curves:
-        return "n/a"
+        return None
     values = run.curves[indicator]
     if run.trials < 2:  # no CI from a single trial; still show the value
-        tail = values[:, run.periods - run.summary_periods :].mean()
-        return f"{tail:.2f} (1 trial)"
+        return Ours(float(values[:, run.periods - run.summary_periods :].mean()), None, 1)
     cell = summary(values, run.summary_periods)
-    return f"{cell['mean']:.2f} ± {cell['ci95']:.2f}"
+    return Ours(cell["mean"], cell["ci95"], cell["n"])
+
+
+def differs(ours: Ours | None, paper: Value | Text | None) -> bool:
+    """Ours and the paper's value differ by more than both CIs together: the two 95 %
+    intervals do not even touch. (A single trial has no CI and is never called different.)"""
+    if ours is None or ours.ci95 is None or not isinstance(paper, Value):
+        return False
+    return abs(ours.mean - paper.mean) > ours.ci95 + paper.ci95
+
+
+def _ours(run: Results, indicator: str) -> str:
+    """Our table cell as the paper prints it."""
+    cell = our_cell(run, indicator)
+    if cell is None:
+        return "n/a"
+    if cell.ci95 is None:
+        return f"{cell.mean:.2f} (1 trial)"
+    return f"{cell.mean:.2f} ± {cell.ci95:.2f}"
 
 
 def _paper(row: PaperRow, indicator: str) -> str:
@@ -352,11 +379,42 @@ def _row_runs(row: PaperRow, runs: Sequence[Results]) -> tuple[list[int], bool]:
     return [i for i, r in enumerate(runs) if r.controller in row.equivalent], True
 
 
+@dataclass(frozen=True)
+class TableRow:
+    """One printed row of a paper table: a paper row with the run that fills it (or none)."""
+
+    row: PaperRow
+    run: int | None
+    """Index of the run in the runs given (None: the row's controller was not run)."""
+    label: str
+    """The row label, with the run's label where it needs naming."""
+
+
+def table_rows(table: PaperTable, runs: Sequence[Results], labels: Sequence[str]) -> list[TableRow]:
+    """The rows of one paper table in the paper's order (sections in turn), one per run that
+    fills a paper row (its own preset's, else an equivalent preset's), a `not run` row where
+    none does; [] if no run fits the table at all."""
+    if not any(_row_runs(row, runs)[0] for row in table.rows):
+        return []
+    out: list[TableRow] = []
+    for section in table.sections:
+        for row in (r for r in table.rows if r.section == section):
+            matches, by_equivalent = _row_runs(row, runs)
+            if not matches:
+                out.append(TableRow(row, None, f"{row.label} (not run)"))
+            for i in matches:
+                run = runs[i]
+                named = by_equivalent or len(matches) > 1 or labels[i] != run.controller
+                out.append(TableRow(row, i, f"{row.label} ({labels[i]})" if named else row.label))
+    return out
+
+
 def paper_table_markdown(
     table: PaperTable, runs: Sequence[Results], labels: Sequence[str]
 ) -> list[str]:
     """One paper table, our value beside the paper's in every column; [] if no run fits it."""
-    if not any(_row_runs(row, runs)[0] for row in table.rows):
+    printed = table_rows(table, runs, labels)
+    if not printed:
         return []
     header = ["Controller"]
     for ind in table.indicators:
@@ -366,20 +424,12 @@ def paper_table_markdown(
         if section:
             lines += ["", f"**{section} …**", ""]
         lines += _md_header(header)
-        for row in (r for r in table.rows if r.section == section):
-            matches, by_equivalent = _row_runs(row, runs)
-            if not matches:
-                cells = [f"{row.label} (not run)"]
-                for ind in table.indicators:
-                    cells += ["—", _paper(row, ind)]
-                lines.append(_md_row(cells))
-            for i in matches:
-                run = runs[i]
-                named = by_equivalent or len(matches) > 1 or labels[i] != run.controller
-                cells = [f"{row.label} ({labels[i]})" if named else row.label]
-                for ind in table.indicators:
-                    cells += [_ours(run, ind), _paper(row, ind)]
-                lines.append(_md_row(cells))
+        for printed_row in (p for p in printed if p.row.section == section):
+            cells = [printed_row.label]
+            for ind in table.indicators:
+                i = printed_row.run
+                cells += ["—" if i is None else _ours(runs[i], ind), _paper(printed_row.row, ind)]
+            lines.append(_md_row(cells))
     return [*lines, ""]
 
 
@@ -499,9 +549,14 @@ def figure_sets(runs: Sequence[Results]) -> list[tuple[str, str, list[int]]]:
 # --- the report -----------------------------------------------------------------------------
 
 
+def end_state_runs(runs: Sequence[Results]) -> list[int]:
+    """The runs of Table 4's trigger ablations, whose end states the paper counts."""
+    return [i for i, r in enumerate(runs) if r.controller.startswith("ebii-switch-no")]
+
+
 def end_states_markdown(runs: Sequence[Results], labels: Sequence[str]) -> list[str]:
     """How Table 4's trigger ablations ended, as the paper counts them ("8 bumping")."""
-    rows = [i for i, r in enumerate(runs) if r.controller.startswith("ebii-switch-no")]
+    rows = end_state_runs(runs)
     if not rows:
         return []
     lines = [
@@ -573,7 +628,7 @@ class ReportOptions:
     """Seed of the RANOVA permutations."""
 
 
-def _curves_by_controller(runs: Sequence[Results]) -> dict[str, Curves]:
+def curves_by_controller(runs: Sequence[Results]) -> dict[str, Curves]:
     """The first run of each controller, as the claim checks take it."""
     out: dict[str, Curves] = {}
     for r in runs:
@@ -619,7 +674,7 @@ def write_report(
     lines += other_table_markdown(runs, labels)
     lines += decisions_markdown(runs, labels)
 
-    by_controller = _curves_by_controller(runs)
+    by_controller = curves_by_controller(runs)
     lines += comparisons_markdown(by_controller, opts.permutations, opts.seed)
     lines += claims_markdown(by_controller)[0]
 
