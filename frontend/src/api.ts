@@ -25,6 +25,10 @@ export type PairCheck = Schemas['PairCheck'];
 /** The data of an SSE event (documented inline on the events routes, not as a component). */
 export type ProgressEvent =
   operations['all_events_api_events_get']['responses'][200]['content']['text/event-stream'];
+export type Paper = Schemas['PaperPublic'];
+export type PaperGap = Schemas['PaperGap'];
+export type PaperTableCell = Schemas['PaperTableCell'];
+export type Notes = Schemas['NotesPublic'];
 export type FieldError = Schemas['FieldError'];
 export type ValidationProblem = Schemas['ValidationProblem'];
 
@@ -183,6 +187,10 @@ export const api = {
       undefined,
       o,
     ),
+  /** The paper's tables, verdicts and claims from `ids` (default: the server's choice). */
+  getPaper: (ids: number[] | null, o?: RequestOptions) =>
+    request<Paper>('GET', apiPath('/api/paper', {}, { ids: ids?.length ? ids.join(',') : null }), undefined, o),
+  getNotes: (o?: RequestOptions) => request<Notes>('GET', apiPath('/api/paper/notes'), undefined, o),
   listPresets: (o?: RequestOptions) => request<Presets>('GET', apiPath('/api/presets'), undefined, o),
   compare: (body: CompareRequest, o?: RequestOptions) =>
     request<CompareResponse>('POST', apiPath('/api/compare'), body, o),

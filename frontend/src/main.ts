@@ -2,12 +2,15 @@
 //   #/                    experiments
 //   #/experiments/ID      one experiment
 //   #/compare?ids=A,B,…   comparison (A is the baseline)
+//   #/paper[?ids=A,B,…]   the paper's Tables 3-5, verdicts and claims beside ours
+//   #/notes               the reproduction notes
 import './style.css';
 import { setReadToken } from './api';
 import { h } from './dom';
 import { comparePage } from './pages/compare';
 import { experimentPage } from './pages/experiment';
 import { experimentsPage } from './pages/experiments';
+import { notesPage, paperPage } from './pages/paperPage';
 import type { Page, Route } from './pages/page';
 import { getToken, setToken } from './token';
 
@@ -18,6 +21,8 @@ export function parseRoute(hash: string): Route {
   const m = /^\/experiments\/(\d+)\/?$/.exec(path);
   if (m) return { name: 'experiment', id: Number(m[1]), query };
   if (/^\/compare\/?$/.test(path)) return { name: 'compare', query };
+  if (/^\/paper\/?$/.test(path)) return { name: 'paper', query };
+  if (/^\/notes\/?$/.test(path)) return { name: 'notes', query };
   return { name: 'experiments', query };
 }
 
@@ -25,6 +30,8 @@ const PAGES: Record<Route['name'], Page> = {
   experiments: experimentsPage,
   experiment: experimentPage,
   compare: comparePage,
+  paper: paperPage,
+  notes: notesPage,
 };
 
 function tokenBox(): HTMLElement {
@@ -56,7 +63,8 @@ function tokenBox(): HTMLElement {
 function shell(): { main: HTMLElement; nav: HTMLElement } {
   const nav = h('nav', { class: 'nav' },
     h('a', { href: '#/', 'data-route': 'experiments' }, 'Experiments'),
-    h('a', { href: '#/compare', 'data-route': 'compare' }, 'Compare'));
+    h('a', { href: '#/compare', 'data-route': 'compare' }, 'Compare'),
+    h('a', { href: '#/paper', 'data-route': 'paper' }, 'Paper'));
   const main = h('main', { id: 'main' });
   const app = document.getElementById('app') ?? document.body;
   app.replaceChildren(
@@ -76,8 +84,9 @@ function start(): void {
     cleanup?.();
     const r = parseRoute(location.hash);
     for (const a of nav.querySelectorAll<HTMLAnchorElement>('a'))
-      a.classList.toggle('active', a.dataset.route === (r.name === 'experiment' ? 'experiments' : r.name));
-    document.title = r.name === 'experiment' ? `Experiment ${r.id} · ALEC Lab` : r.name === 'compare' ? 'Compare · ALEC Lab' : 'ALEC Lab';
+      a.classList.toggle('active', a.dataset.route === (r.name === 'experiment' ? 'experiments' : r.name === 'notes' ? 'paper' : r.name));
+    const titles: Record<string, string> = { compare: 'Compare', paper: 'The paper', notes: 'Reproduction notes' };
+    document.title = r.name === 'experiment' ? `Experiment ${r.id} · ALEC Lab` : titles[r.name] ? `${titles[r.name]} · ALEC Lab` : 'ALEC Lab';
     main.replaceChildren();
     main.dataset.page = r.name;
     cleanup = PAGES[r.name](main, r);

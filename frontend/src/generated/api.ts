@@ -325,6 +325,49 @@ export interface paths {
         patch?: never;
         trace?: never;
     };
+    "/api/paper": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        /**
+         * Get Paper
+         * @description Tables 3, 4 (with the end-state counts) and 5 with ours ± CI beside the paper's (cells
+         *     where the two intervals do not touch are flagged), the paper's RANOVA comparisons with our
+         *     verdicts, and its qualitative claims judged — what `alec report` writes. Cached while the
+         *     experiments do not change (a completed experiment never does).
+         */
+        get: operations["get_paper_api_paper_get"];
+        put?: never;
+        post?: never;
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
+    "/api/paper/notes": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        /**
+         * Get Notes
+         * @description The hand-written reproduction notes: where and why our results differ from the paper.
+         */
+        get: operations["get_notes_api_paper_notes_get"];
+        put?: never;
+        post?: never;
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
     "/healthz": {
         parameters: {
             query?: never;
@@ -500,6 +543,55 @@ export interface components {
              * @description Checkpointed periods, ascending.
              */
             periods: number[];
+        };
+        /**
+         * ClaimCheckPublic
+         * @description One check of a claim.
+         * @example {
+         *       "detail": "0.12 vs 0.30, Welch p = 1e-5",
+         *       "outcome": "fail",
+         *       "text": "ebii energy > eb"
+         *     }
+         */
+        ClaimCheckPublic: {
+            /** Text */
+            text: string;
+            /**
+             * Outcome
+             * @enum {string}
+             */
+            outcome: "pass" | "fail" | "inconclusive" | "not run";
+            /**
+             * Detail
+             * @description The numbers behind the outcome.
+             */
+            detail: string;
+        };
+        /**
+         * ClaimPublic
+         * @description One of the paper's qualitative claims (spec §11.4), judged on the chosen experiments.
+         * @example {
+         *       "checks": [],
+         *       "number": 1,
+         *       "source": "§5.4.1",
+         *       "text": "…",
+         *       "verdict": "not reproduced"
+         *     }
+         */
+        ClaimPublic: {
+            /** Number */
+            number: number;
+            /** Text */
+            text: string;
+            /** Source */
+            source: string;
+            /**
+             * Verdict
+             * @enum {string}
+             */
+            verdict: "reproduced" | "not reproduced" | "inconclusive" | "not run";
+            /** Checks */
+            checks: components["schemas"]["ClaimCheckPublic"][];
         };
         /**
          * CognitiveSpec
@@ -1118,6 +1210,41 @@ export interface components {
              *     }
              */
             hormone: components["schemas"]["FeelingWeights"];
+        };
+        /**
+         * EndStatesPublic
+         * @description How one trigger ablation's trials ended (Table 4's text cells), beside the paper's.
+         * @example {
+         *       "bumping": 2,
+         *       "experiment_id": 13,
+         *       "label": "ebii-switch-no-prediction",
+         *       "moving": 3,
+         *       "paper": "8 bumping, 15 moving, 77 stationary",
+         *       "stationary": 15,
+         *       "trials": 20
+         *     }
+         */
+        EndStatesPublic: {
+            /** Experiment Id */
+            experiment_id: number;
+            /** Label */
+            label: string;
+            /**
+             * Trials
+             * @description Complete trials counted.
+             */
+            trials: number;
+            /** Moving */
+            moving: number;
+            /** Bumping */
+            bumping: number;
+            /** Stationary */
+            stationary: number;
+            /**
+             * Paper
+             * @description The paper's counts (of 100 trials), as spec §11.2 reads Table 4.
+             */
+            paper: string;
         };
         /**
          * EnergySpec
@@ -1800,6 +1927,20 @@ export interface components {
             detail: string;
         };
         /**
+         * NotesPublic
+         * @description The hand-written reproduction notes (docs/reproduction-notes.md).
+         * @example {
+         *       "markdown": "### The budget…",
+         *       "path": "docs/reproduction-notes.md"
+         *     }
+         */
+        NotesPublic: {
+            /** Path */
+            path: string;
+            /** Markdown */
+            markdown: string;
+        };
+        /**
          * PairCheck
          * @description Whether one experiment can be tested against the baseline, and why not.
          * @example {
@@ -1832,6 +1973,337 @@ export interface components {
              * @description How it differs from the baseline besides the controller, in words.
              */
             warnings: string[];
+        };
+        /**
+         * PaperComparisonPublic
+         * @description One of the paper's controller pairs (spec §10.4).
+         * @example {
+         *       "a": "ebii",
+         *       "a_id": 15,
+         *       "b": "eb",
+         *       "b_id": 4,
+         *       "source": "§5.4.1",
+         *       "tests": []
+         *     }
+         */
+        PaperComparisonPublic: {
+            /** A */
+            a: string;
+            /** B */
+            b: string;
+            /** A Id */
+            a_id: number;
+            /** B Id */
+            b_id: number;
+            /** Source */
+            source: string;
+            /** Tests */
+            tests: components["schemas"]["PaperTest"][];
+        };
+        /**
+         * PaperExperiment
+         * @description An experiment the page is computed from.
+         * @example {
+         *       "id": 15,
+         *       "name": "ebii",
+         *       "preset": "ebii",
+         *       "trials": 20,
+         *       "world": "gadanho2003"
+         *     }
+         */
+        PaperExperiment: {
+            /** Id */
+            id: number;
+            /** Name */
+            name: string;
+            /** Preset */
+            preset: string | null;
+            /** World */
+            world: string;
+            /**
+             * Trials
+             * @description Complete trials that entered the tables.
+             */
+            trials: number;
+        };
+        /**
+         * PaperGap
+         * @description Where one experiment's value differs from the paper's by more than both CIs.
+         * @example {
+         *       "experiment_id": 15,
+         *       "indicator": "energy",
+         *       "ours": 0.12,
+         *       "paper": 0.61,
+         *       "row": "EBII",
+         *       "table": 3,
+         *       "text": "energy: ours 0.12, paper 0.61"
+         *     }
+         */
+        PaperGap: {
+            /** Experiment Id */
+            experiment_id: number;
+            /** Table */
+            table: number;
+            /** Row */
+            row: string;
+            /** Indicator */
+            indicator: string;
+            /** Ours */
+            ours: number;
+            /** Paper */
+            paper: number;
+            /**
+             * Text
+             * @description One line: "energy: ours 0.12, paper 0.61".
+             */
+            text: string;
+        };
+        /**
+         * PaperPublic
+         * @description The paper's Tables 3–5, RANOVA comparisons and claims, computed from experiments.
+         * @example {
+         *       "chosen": "default",
+         *       "claims": [],
+         *       "comparisons": [],
+         *       "end_states": [],
+         *       "experiments": [],
+         *       "gaps": [],
+         *       "notes": "/api/paper/notes",
+         *       "permutations": 10000,
+         *       "tables": [],
+         *       "world": "gadanho2003"
+         *     }
+         */
+        PaperPublic: {
+            /**
+             * World
+             * @description The reproduction world (lab.reproduce.REPRODUCTION_WORLD): the default picks from it.
+             */
+            world: string;
+            /**
+             * Chosen
+             * @description default: the newest complete experiment of each paper controller in that world;
+             *     ids: the experiments asked for.
+             * @enum {string}
+             */
+            chosen: "default" | "ids";
+            /** Experiments */
+            experiments: components["schemas"]["PaperExperiment"][];
+            /** Tables */
+            tables: components["schemas"]["PaperTablePublic"][];
+            /** End States */
+            end_states: components["schemas"]["EndStatesPublic"][];
+            /** Comparisons */
+            comparisons: components["schemas"]["PaperComparisonPublic"][];
+            /** Claims */
+            claims: components["schemas"]["ClaimPublic"][];
+            /**
+             * Gaps
+             * @description Every cell where ours differs from the paper's by more than both CIs.
+             */
+            gaps: components["schemas"]["PaperGap"][];
+            /**
+             * Permutations
+             * @description RANOVA permutations of the comparisons.
+             */
+            permutations: number;
+            /**
+             * Notes
+             * @description Where the hand-written reproduction notes are (GET, Markdown).
+             */
+            notes: string;
+        };
+        /**
+         * PaperTableCell
+         * @description Ours beside the paper's for one indicator of one row.
+         * @example {
+         *       "ours": {
+         *         "ci95": 0.03,
+         *         "mean": 0.12,
+         *         "n": 20
+         *       },
+         *       "paper": {
+         *         "ci95": 0.03,
+         *         "mean": 0.61
+         *       }
+         *     }
+         */
+        PaperTableCell: {
+            /** @description Our value (null: not run, or the run has no such indicator). */
+            ours: components["schemas"]["PaperValue"] | null;
+            /** @description The paper's value, when it printed a number. */
+            paper?: components["schemas"]["PaperValue"] | null;
+            /**
+             * Paper Text
+             * @description The paper's text, when it printed text ("8 bumping", "—").
+             */
+            paper_text?: string | null;
+            /**
+             * Differs
+             * @description Ours and the paper's differ by more than both CIs together (the intervals do not
+             *     touch).
+             * @default false
+             */
+            differs: boolean;
+        };
+        /**
+         * PaperTablePublic
+         * @description One of the paper's Tables 3–5 with ours beside the paper's.
+         * @example {
+         *       "caption": "…",
+         *       "indicators": [
+         *         "energy"
+         *       ],
+         *       "number": 3,
+         *       "rows": [],
+         *       "sections": [
+         *         ""
+         *       ]
+         *     }
+         */
+        PaperTablePublic: {
+            /** Number */
+            number: number;
+            /** Caption */
+            caption: string;
+            /**
+             * Indicators
+             * @description Columns, in the paper's order.
+             */
+            indicators: string[];
+            /**
+             * Sections
+             * @description Row sub-headings in order ("" = none).
+             */
+            sections: string[];
+            /**
+             * Rows
+             * @description Rows in the paper's order.
+             */
+            rows: components["schemas"]["PaperTableRowPublic"][];
+        };
+        /**
+         * PaperTableRowPublic
+         * @description One row as printed: a paper row, filled by one experiment or not run.
+         * @example {
+         *       "cells": {},
+         *       "experiment_id": 15,
+         *       "label": "EBII",
+         *       "preset": "ebii",
+         *       "section": ""
+         *     }
+         */
+        PaperTableRowPublic: {
+            /**
+             * Label
+             * @description The paper's row label (with the experiment where it needs naming).
+             */
+            label: string;
+            /**
+             * Section
+             * @description The sub-heading it sits under ("" for none).
+             */
+            section: string;
+            /**
+             * Preset
+             * @description The preset that reproduces the row.
+             */
+            preset: string;
+            /**
+             * Experiment Id
+             * @description The experiment that fills it (null: not run).
+             */
+            experiment_id: number | null;
+            /**
+             * Cells
+             * @description Indicator -> cell, for the table's indicators.
+             */
+            cells: {
+                [key: string]: components["schemas"]["PaperTableCell"];
+            };
+        };
+        /**
+         * PaperTest
+         * @description One indicator of one of the paper's RANOVA comparisons, ours beside the paper's.
+         * @example {
+         *       "agrees": true,
+         *       "indicator": "energy",
+         *       "n": [
+         *         20,
+         *         20
+         *       ],
+         *       "p_controller": "< 1e-4",
+         *       "p_controller_anova": 1e-9,
+         *       "p_interaction": "< 1e-4",
+         *       "p_interaction_anova": 1e-7,
+         *       "paper": "different",
+         *       "verdict": "different"
+         *     }
+         */
+        PaperTest: {
+            /** Indicator */
+            indicator: string;
+            /**
+             * Paper
+             * @description What the paper found ("different", "controller effect only").
+             */
+            paper: string;
+            /**
+             * Verdict
+             * @description Our verdict by the paper's rule (§5.3), "too few trials" under 10 a side.
+             * @enum {string}
+             */
+            verdict: "different" | "same" | "inconclusive" | "too few trials";
+            /**
+             * Agrees
+             * @description Our RANOVA says what the paper says.
+             */
+            agrees: boolean;
+            /**
+             * P Controller
+             * @description RANOVA p of the controller effect as text ("< 1e-4" at the permutation floor).
+             */
+            p_controller: string;
+            /**
+             * P Interaction
+             * @description RANOVA p of the controller × period interaction as text.
+             */
+            p_interaction: string;
+            /** P Controller Anova */
+            p_controller_anova: number;
+            /** P Interaction Anova */
+            p_interaction_anova: number;
+            /**
+             * N
+             * @description Complete trials of each side.
+             */
+            n: number[];
+        };
+        /**
+         * PaperValue
+         * @description A numeric cell: mean ± 95 % CI half-width (ci95 null from a single trial).
+         * @example {
+         *       "ci95": 0.03,
+         *       "mean": 0.61,
+         *       "n": 100
+         *     }
+         */
+        PaperValue: {
+            /**
+             * Mean
+             * @description Mean over trials of each trial's mean over its last summary periods.
+             */
+            mean: number;
+            /**
+             * Ci95
+             * @description Half-width of the 95 % CI.
+             */
+            ci95: number | null;
+            /**
+             * N
+             * @description Trials (ours; null for the paper's cells, which are over 100 trials).
+             */
+            n?: number | null;
         };
         /**
          * PeriodPublic
@@ -3547,6 +4019,96 @@ export interface operations {
                 };
                 content: {
                     "application/json": components["schemas"]["HTTPValidationError"];
+                };
+            };
+        };
+    };
+    get_paper_api_paper_get: {
+        parameters: {
+            query?: {
+                /** @description Comma-separated experiment ids (default: the newest completed experiment of each paper controller in the reproduction world). */
+                ids?: string | null;
+                /** @description RANOVA permutations of the comparisons. */
+                permutations?: number;
+            };
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        requestBody?: never;
+        responses: {
+            /** @description Successful Response */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["PaperPublic"];
+                };
+            };
+            /** @description Missing or invalid API token. */
+            401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description Not found. */
+            404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description Invalid input; names the field. */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ValidationProblem"];
+                };
+            };
+        };
+    };
+    get_notes_api_paper_notes_get: {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        requestBody?: never;
+        responses: {
+            /** @description Successful Response */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["NotesPublic"];
+                };
+            };
+            /** @description Missing or invalid API token. */
+            401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description Not found. */
+            404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
                 };
             };
         };

@@ -1,5 +1,5 @@
 export interface Route {
-  name: 'experiments' | 'experiment' | 'compare';
+  name: 'experiments' | 'experiment' | 'compare' | 'paper' | 'notes';
   id?: number;
   query: URLSearchParams;
 }
