@@ -23,6 +23,7 @@ import { subscribe } from '../sse';
 import { digitsFor, fmtDuration, fmtMeanCi, fmtNum, fmtSteps } from '../stats';
 import { getToken } from '../token';
 import type { Page } from './page';
+import { gapNote } from './paperPage';
 
 export function summaryTable(exp: Experiment, summary: Summary): HTMLTableElement {
   const paper = paperRows(exp.preset)[0];
@@ -131,6 +132,17 @@ export const experimentPage: Page = (root, route) => {
 
   // -- layout ---------------------------------------------------------------------------------
   const headerSlot = h('div');
+  const gapSlot = h('div', { class: 'gap-slot' });
+  /** Where this experiment's table cells differ from the paper's (the server's paper page). */
+  const loadGaps = async (e: Experiment) => {
+    if (!paperRows(e.preset).length || e.status !== 'completed') return;
+    try {
+      const p = await api.getPaper([e.id]);
+      if (alive) clear(gapSlot, gapNote(p.gaps.filter((g) => g.experiment_id === e.id)));
+    } catch (err) {
+      console.warn('paper gaps failed', err);
+    }
+  };
   const chartsSlot = h('div', { class: 'charts-slot' });
   const summarySlot = h('div', { class: 'table-wrap' });
   const trialsSlot = h('div', { class: 'table-wrap' });
@@ -223,6 +235,7 @@ export const experimentPage: Page = (root, route) => {
     rules = cognitive ? rulesBrowser(e) : null;
     clear(root,
       headerSlot,
+      gapSlot,
       card('Learning curves', chartsSlot, [trialsLabel], { 'data-testid': 'curves' }),
       h('div', { class: 'two-col' },
         card('Summary', [summaryNote, summarySlot], [csvButton(`experiment-${e.id}-summary.csv`, () => summaryEl)], { 'data-testid': 'summary' }),
@@ -232,6 +245,22 @@ export const experimentPage: Page = (root, route) => {
     renderTrials(t);
     grid = chartGrid(chartsSlot, source(), `experiment-${e.id}`, e.spec.steps);
     void c;
+  };
+
+  /** The experiment reached a terminal status: what the progress events do not carry (the
+   * finish time, the error) comes from the experiment itself, and the final checkpoints make
+   * the rule set available. */
+  const finished = async () => {
+    try {
+      const e = await api.getExperiment(id);
+      if (!alive) return;
+      exp = e;
+      renderHeader(e);
+      void loadGaps(e);
+    } catch (err) {
+      console.warn('refetch after the end failed', err);
+    }
+    rules?.refresh();
   };
 
   // -- data -----------------------------------------------------------------------------------
@@ -248,6 +277,7 @@ export const experimentPage: Page = (root, route) => {
         renderSummary(s);
         renderTrials(t);
       });
+      rules?.refreshIfEmpty(); // checkpoints appear while it runs
     } catch (err) {
       console.warn('refresh failed', err);
     }
@@ -284,6 +314,7 @@ export const experimentPage: Page = (root, route) => {
       exp = e;
       curves = c;
       await measureRender('experiment', () => renderAll(e, c, s, t), { periods: c.periods.length });
+      void loadGaps(e);
       if (!TERMINAL.has(e.status)) {
         sub = subscribe(eventsUrl(id), {
           onEvent: (ev) => {
@@ -295,7 +326,7 @@ export const experimentPage: Page = (root, route) => {
             if (TERMINAL.has(ev.status)) {
               trialCurves = null;
               scheduleRefresh(true);
-              rules?.refresh();
+              void finished();
             } else scheduleRefresh();
           },
           closeWhen: (ev) => TERMINAL.has(ev.status) || ev.type === 'deleted',
@@ -372,6 +403,10 @@ function rulesBrowser(exp: Experiment) {
     /** Re-read the checkpoint list (new ones appear while the experiment runs). */
     refresh() {
       void loadPeriods();
+    },
+    /** Re-read it only while it has none (a running experiment's first checkpoint). */
+    refreshIfEmpty() {
+      if (!rules) void loadPeriods();
     },
     show(i: number) {
       trialSel.value = String(i);
