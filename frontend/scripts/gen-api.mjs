@@ -68,6 +68,9 @@ function fieldMeta(spec) {
     out[prefix] = meta;
   };
   walk(schemas.ExperimentCreate, '', 0);
+  // The paper's protocol is ExperimentSpec's defaults: the form's one-click preset.
+  const defaults = schemas.ExperimentSpec.properties;
+  out.$protocol = Object.fromEntries(['trials', 'steps', 'period'].map((k) => [k, defaults[k].default]));
   return out;
 }
 

@@ -20,7 +20,10 @@ interface FieldMeta {
   enum?: string[];
   nullable?: boolean;
 }
-const FIELDS = fieldsJson as Record<string, FieldMeta>;
+const FIELDS = fieldsJson as unknown as Record<string, FieldMeta> & { $protocol: Record<'trials' | 'steps' | 'period', number> };
+/** The paper's protocol (100 trials × 3,000,000 steps, periods of 50,000): ExperimentSpec's
+ * defaults in the server's OpenAPI document. */
+export const PAPER_PROTOCOL = FIELDS.$protocol;
 
 type Json = null | boolean | number | string | Json[] | { [k: string]: Json };
 
@@ -53,9 +56,9 @@ function hint(meta: FieldMeta | undefined): string {
 
 /** The top-level numbers: empty means "the server's default" (the paper's protocol). */
 const NUMBERS: { key: keyof ExperimentCreate; label: string; placeholder: string }[] = [
-  { key: 'trials', label: 'Trials', placeholder: '100' },
-  { key: 'steps', label: 'Steps per trial', placeholder: '3000000' },
-  { key: 'period', label: 'Period (steps)', placeholder: '50000' },
+  { key: 'trials', label: 'Trials', placeholder: 'server default' },
+  { key: 'steps', label: 'Steps per trial', placeholder: 'server default' },
+  { key: 'period', label: 'Period (steps)', placeholder: 'server default' },
   { key: 'seed', label: 'Seed', placeholder: '0' },
 ];
 
@@ -102,6 +105,16 @@ export function submitForm(presets: Preset[], opts: SubmitFormOptions): HTMLForm
     const input = h('input', { type: 'number', inputmode: 'numeric', step: 1, placeholder: n.placeholder });
     numberInputs.set(n.key, input);
     return labelled(n.key, n.label, input);
+  });
+  const protocolBtn = h('button', {
+    class: 'btn small', type: 'button', 'data-action': 'paper-protocol',
+    title: 'Fill in the paper’s protocol (§5.3)',
+  }, `Paper protocol: ${PAPER_PROTOCOL.trials} × ${PAPER_PROTOCOL.steps.toLocaleString('en-US')} steps, period ${PAPER_PROTOCOL.period.toLocaleString('en-US')}`);
+  protocolBtn.addEventListener('click', () => {
+    for (const k of ['trials', 'steps', 'period'] as const) {
+      const input = numberInputs.get(k);
+      if (input) input.value = String(PAPER_PROTOCOL[k]);
+    }
   });
   const worldSelect = h('select', null, h('option', { value: '' }, 'default (server)'),
     LAB.worlds.map((w) => h('option', { value: w }, w)));
@@ -267,6 +280,7 @@ export function submitForm(presets: Preset[], opts: SubmitFormOptions): HTMLForm
     general,
     labelled('preset', 'Controller preset', presetSelect, presetDesc),
     labelled('name', 'Name', nameInput),
+    h('div', { class: 'protocol-row' }, protocolBtn),
     h('div', { class: 'field-row' }, numbers),
     labelled('world', 'World', worldSelect),
     details,

@@ -38,6 +38,16 @@ async function submit(form: HTMLFormElement) {
 }
 
 describe('submit form', () => {
+  it('fills the paper’s protocol (from the server’s schema) in one click, and submits it', async () => {
+    const { form } = mount();
+    form.querySelector<HTMLButtonElement>('[data-action="paper-protocol"]')!.click();
+    expect([input(form, 'trials').value, input(form, 'steps').value, input(form, 'period').value]).toEqual(['100', '3000000', '50000']);
+    answer = { status: 201, body: { id: 7, name: 'random' } };
+    await submit(form);
+    const body = JSON.parse(String(calls[0].init.body));
+    expect([body.trials, body.steps, body.period]).toEqual([100, 3_000_000, 50_000]);
+  });
+
   it('sends the preset, the typed numbers and the token', async () => {
     answer = { status: 201, body: { id: 9, name: 'r', status: 'queued' } };
     const { form, onCreated } = mount();
