@@ -118,6 +118,13 @@ export function curveChart(
         { ...AXIS, label: indicatorUnit(indicator), labelSize: 18, size: 54, values: (_u, splits) => splits.map(fmtTick) },
       ],
       hooks: {
+        // What the y axis shows (its range follows the clipped bands), for tests and readers.
+        draw: [
+          (u) => {
+            el.dataset.yMin = String(u.scales.y.min);
+            el.dataset.yMax = String(u.scales.y.max);
+          },
+        ],
         setCursor: [
           (u) => {
             const i = u.cursor.idx;

@@ -27,6 +27,9 @@ interface Item {
   dash?: number[];
 }
 
+/** Comparisons in flight at once (the server runs them in its thread pool). */
+const TEST_CONCURRENCY = 4;
+
 export function parseIds(q: string | null): number[] {
   const out: number[] = [];
   for (const part of (q ?? '').split(',')) {
@@ -267,7 +270,8 @@ export const comparePage: Page = (root, route) => {
       grid = chartGrid(chartsSlot, sources, `compare-${ids.join('-')}`, Math.max(...items.map((i) => i.exp.spec.steps)));
     }, { experiments: items.length });
 
-    // The tests, baseline vs each other experiment (two at a time: they are CPU-bound).
+    // The tests, baseline vs each other experiment, TEST_CONCURRENCY at a time: a cold test
+    // is CPU-bound on the server, a cached one (a completed pair seen before) is a lookup.
     const queue = items.slice(1).filter((it) => !results.has(it.exp.id));
     const worker = async () => {
       for (let it = queue.shift(); it && alive; it = queue.shift()) {
@@ -279,7 +283,7 @@ export const comparePage: Page = (root, route) => {
         }
       }
     };
-    await Promise.all([worker(), worker()]);
+    await Promise.all(Array.from({ length: TEST_CONCURRENCY }, worker));
     if (!alive) return;
     await measureRender('compare:tests', () => {
       verdictEl = verdictTable(items, results);
