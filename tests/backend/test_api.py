@@ -333,3 +333,20 @@ def test_demo_is_queued_once(paused_api: Api) -> None:
     assert page["count"] == 1
     demo = page["data"][0]
     assert demo["trials_total"] == 4 and demo["spec"]["steps"] == 100_000
+
+
+def test_docs_are_served_without_any_external_url(paused_api: Api) -> None:
+    """/docs loads Swagger UI from the app itself (the dashboard build's swagger/ folder) and
+    names no other host; FastAPI's CDN-based /redoc is gone."""
+    from backend.main import FRONTEND
+
+    html = paused_api.client.get("/docs")
+    assert html.status_code == 200
+    assert "http://" not in html.text and "https://" not in html.text
+    assert "cdn.jsdelivr" not in paused_api.client.get("/redoc").text
+    if (FRONTEND / "swagger" / "swagger-ui-bundle.js").is_file():
+        assert "/swagger/swagger-ui-bundle.js" in html.text
+        js = paused_api.client.get("/swagger/swagger-ui-bundle.js")
+        assert js.status_code == 200 and "SwaggerUIBundle" in js.text
+    else:
+        assert "make setup-frontend" in html.text

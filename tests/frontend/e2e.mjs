@@ -186,7 +186,7 @@ try {
   check(paperCells >= 6, `compare: ${paperCells} paper cells beside ours`);
   const verdicts = await page.locator('[data-testid="verdicts"] tbody td[data-indicator]').count();
   const verdictText = await page.locator('[data-testid="verdicts"] .verdict').allTextContents();
-  check(verdicts === 4 && verdictText.every((v) => ['same', 'different', 'inconclusive'].includes(v)), `compare: a RANOVA verdict per indicator (${verdictText.join(', ')})`);
+  check(verdicts === 4 && verdictText.every((v) => ['same', 'different', 'inconclusive', 'too few trials'].includes(v)), `compare: a RANOVA verdict per indicator (${verdictText.join(', ')})`);
   await shot('compare.png');
   // Legend entries hide and show a series on every chart.
   await page.click('.legend button.legend-item >> nth=0');
