@@ -103,7 +103,8 @@ try {
   await page.waitForFunction(() => document.querySelector('.exp-title .badge')?.textContent === 'completed', null, { timeout: 120_000 });
   await page.waitForFunction(() => /\d{4}-\d\d-\d\d/.test(document.querySelector('dl.meta dt:nth-of-type(7) + dd')?.textContent ?? ''), null, { timeout: 10_000 }).catch(() => {});
   const finishedAfter = await page.locator('dl.meta dt:text-is("Finished") + dd').textContent();
-  await page.locator('[data-testid="rules-table"] tbody tr[data-rule]').first().waitFor({ timeout: 15_000 }).catch(() => {});
+  // The first rule set a fresh server computes imports the simulator: allow for it.
+  await page.locator('[data-testid="rules-table"] tbody tr[data-rule]').first().waitFor({ timeout: 90_000 }).catch(() => {});
   const ruleRows = await page.locator('[data-testid="rules-table"] tbody tr[data-rule]').count();
   const periodText = await page.locator('#rules select[aria-label="Period"]').textContent();
   const same = await page.evaluate(() => window.__sameDocument === true);

@@ -357,14 +357,20 @@ function rulesBrowser(exp: Experiment) {
   const note = h('p', { class: 'muted small' });
   let table: HTMLTableElement | null = null;
   let rules: Rules | null = null;
+  // Reloads overlap (progress events, the end, a click): only the latest one may draw.
+  let latest = 0;
+  let loading = false;
 
-  const loadRules = async () => {
+  const loadRules = async (ticket = ++latest) => {
     const trial = Number(trialSel.value);
     const period = periodSel.value === '' ? null : Number(periodSel.value);
     try {
-      rules = await api.getRules(exp.id, trial, period);
+      const got = await api.getRules(exp.id, trial, period);
+      if (ticket !== latest) return;
+      rules = got;
       draw();
     } catch (err) {
+      if (ticket !== latest) return;
       rules = null;
       clear(slot, h('p', { class: 'muted' }, (err as Error).message));
     }
@@ -378,15 +384,20 @@ function rulesBrowser(exp: Experiment) {
     clear(slot, table);
   };
   const loadPeriods = async () => {
+    const ticket = ++latest;
     const trial = Number(trialSel.value);
+    loading = true;
     try {
       const cp = await api.getCheckpoints(exp.id, trial);
+      if (ticket !== latest) return;
       clear(periodSel, cp.periods.length
         ? [...cp.periods].reverse().map((p) => h('option', { value: p }, `period ${p} (step ${((p + 1) * exp.spec.period).toLocaleString('en-US')})`))
         : h('option', { value: '' }, 'no checkpoint yet'));
-      await loadRules();
+      await loadRules(ticket);
     } catch (err) {
-      clear(slot, h('p', { class: 'muted' }, (err as Error).message));
+      if (ticket === latest) clear(slot, h('p', { class: 'muted' }, (err as Error).message));
+    } finally {
+      if (ticket === latest) loading = false;
     }
   };
   trialSel.addEventListener('change', () => void loadPeriods());
@@ -406,7 +417,7 @@ function rulesBrowser(exp: Experiment) {
     },
     /** Re-read it only while it has none (a running experiment's first checkpoint). */
     refreshIfEmpty() {
-      if (!rules) void loadPeriods();
+      if (!rules && !loading) void loadPeriods();
     },
     show(i: number) {
       trialSel.value = String(i);
