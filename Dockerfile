@@ -21,6 +21,8 @@ COPY lab lab
 COPY backend backend
 COPY live live
 COPY alembic.ini ./
+# The paper page links to the hand-written reproduction notes (GET /api/paper/notes).
+COPY docs/reproduction-notes.md docs/
 RUN VIRTUAL_ENV=/app/.venv uv pip install --no-cache --no-deps -e .
 
 # The dashboard: its build generates API types from this very backend (needs the venv above).
