@@ -178,7 +178,9 @@ export const comparePage: Page = (root, route) => {
   const resultsSlot = h('div');
   clear(root, h('nav', { class: 'crumbs' }, h('a', { href: '#/' }, 'Experiments'), ' / compare'), picker, resultsSlot);
 
-  api.listExperiments({ limit: 200 }).then((page) => {
+  // The picker's list doubles as the experiments' records (one request instead of one each).
+  const listing = api.listExperiments({ limit: 200 });
+  listing.then((page) => {
     if (!alive) return;
     const rows = page.data.map((e) => {
       const box = h('input', { type: 'checkbox', checked: ids.includes(e.id), 'aria-label': `compare experiment ${e.id}` });
@@ -212,10 +214,16 @@ export const comparePage: Page = (root, route) => {
   clear(resultsSlot, h('p', { class: 'muted' }, `Loading ${ids.length} experiments…`));
   (async () => {
     let items: Item[];
+    // Before any test: which experiments cannot be tested against the baseline, and why (asked
+    // for at once, beside the curves).
+    const checking = api.compareCheck(ids);
+    checking.catch(() => {}); // awaited below; an early rejection is not unhandled
     try {
+      const known = listing.catch(() => null);
       const loaded = await Promise.all(ids.map(async (id) => {
-        const [exp, curves, summary] = await Promise.all([api.getExperiment(id), api.getCurves(id), api.getSummary(id)]);
-        return { exp, curves, summary };
+        const exp = known.then((k) => k?.data.find((e) => e.id === id) ?? api.getExperiment(id));
+        const [e, curves, summary] = await Promise.all([exp, api.getCurves(id), api.getSummary(id)]);
+        return { exp: e, curves, summary };
       }));
       const styles = styleItems(loaded.map((l) => l.exp));
       items = loaded.map((l, i) => ({ ...l, label: `#${l.exp.id} ${l.exp.name}`, ...styles[i] }));
@@ -226,16 +234,29 @@ export const comparePage: Page = (root, route) => {
     if (!alive) return;
     ids = items.map((i) => i.exp.id);
     const results = new Map<number, PairResult>();
-    // Before any test: which experiments cannot be tested against the baseline, and why.
     let check: CompareCheck;
     try {
-      check = await api.compareCheck(ids);
+      check = await checking;
     } catch (err) {
       if (alive) clear(resultsSlot, errorBox(`Could not check the experiments: ${(err as Error).message}`));
       return;
     }
     if (!alive) return;
     for (const p of check.pairs) if (!p.testable) results.set(p.experiment, { notTested: [...p.problems, ...p.warnings] });
+    // The tests, baseline vs each other experiment, TEST_CONCURRENCY at a time, started before
+    // the charts are drawn: a cold test is CPU-bound on the server, a cached one a lookup.
+    const queue = items.slice(1).filter((it) => !results.has(it.exp.id));
+    const worker = async () => {
+      for (let it = queue.shift(); it && alive; it = queue.shift()) {
+        try {
+          const r = await api.compare({ experiments: [items[0].exp.id, it.exp.id], permutations, seed: 0 });
+          results.set(it.exp.id, r);
+        } catch (err) {
+          results.set(it.exp.id, err as Error);
+        }
+      }
+    };
+    const testing = Promise.all(Array.from({ length: TEST_CONCURRENCY }, worker));
     const warnings = check.pairs.flatMap((p) => [...(p.testable ? [] : p.problems), ...p.warnings]);
     const verdictSlot = h('div', { class: 'table-wrap' });
     let verdictEl: HTMLTableElement | null = null;
@@ -270,20 +291,7 @@ export const comparePage: Page = (root, route) => {
       grid = chartGrid(chartsSlot, sources, `compare-${ids.join('-')}`, Math.max(...items.map((i) => i.exp.spec.steps)));
     }, { experiments: items.length });
 
-    // The tests, baseline vs each other experiment, TEST_CONCURRENCY at a time: a cold test
-    // is CPU-bound on the server, a cached one (a completed pair seen before) is a lookup.
-    const queue = items.slice(1).filter((it) => !results.has(it.exp.id));
-    const worker = async () => {
-      for (let it = queue.shift(); it && alive; it = queue.shift()) {
-        try {
-          const r = await api.compare({ experiments: [items[0].exp.id, it.exp.id], permutations, seed: 0 });
-          results.set(it.exp.id, r);
-        } catch (err) {
-          results.set(it.exp.id, err as Error);
-        }
-      }
-    };
-    await Promise.all(Array.from({ length: TEST_CONCURRENCY }, worker));
+    await testing;
     if (!alive) return;
     await measureRender('compare:tests', () => {
       verdictEl = verdictTable(items, results);
