@@ -176,7 +176,14 @@ try {
   await page.click('[data-action="paper-protocol"]');
   const protocol = await Promise.all(['trials', 'steps', 'period'].map((k) => page.inputValue(`[name="${k}"]`)));
   check(protocol.join(' ') === '100 3000000 50000', `the form's paper-protocol button fills ${protocol.join(' / ')}`);
+  // A running experiment's row has the widest cells (progress with an ETA, the Cancel button).
+  const long = await apiJson(API, '/api/experiments', { method: 'POST', token: TOKEN, body: { preset: 'random', trials: 1, steps: 3_000_000, period: 50_000, name: 'a long run whose row carries a Cancel button' } });
+  await page.locator(`tr[data-id="${long.id}"] [data-action="cancel"]`).waitFor({ timeout: 20_000 });
   await noOverflow('experiments');
+  const cancelBox = await page.locator(`tr[data-id="${long.id}"] [data-action="cancel"]`).boundingBox();
+  const wrapBox = await page.locator('[data-testid="experiments-table"]').evaluate((t) => t.closest('.table-wrap').getBoundingClientRect().toJSON());
+  check(cancelBox && cancelBox.x + cancelBox.width <= wrapBox.x + wrapBox.width + 1, `the Cancel button of a running experiment is inside the table (${Math.round(cancelBox?.x + cancelBox?.width)} ≤ ${Math.round(wrapBox.x + wrapBox.width)})`);
+  await apiJson(API, `/api/experiments/${long.id}/cancel`, { method: 'POST', token: TOKEN });
 
   // -- 7: experiments that cannot be tested together say why, before the tests --------------------
   await visit(`#/compare?ids=${ebii.id},${made.id}`, 'compare');
