@@ -99,9 +99,9 @@ class Server:
         return self.log.read_text(errors="replace")[-4000:]
 
 
-@pytest.fixture
-def alec_server(tmp_path: Path) -> Iterator[Server]:
-    """`alec serve` with a fresh database, one worker (the machine is shared), and a token."""
+def serve(tmp_path: Path, *extra: str, startup_s: float = 90) -> Iterator[Server]:
+    """Run `alec serve` (plus `extra` arguments, e.g. `--import DIR`) with a fresh database
+    in tmp_path, one worker (the machine is shared) and a submit token, until closed."""
     env = {
         **os.environ,
         "ALEC_DATABASE_URL": f"sqlite:///{(tmp_path / 'alec.db').as_posix()}",
@@ -124,7 +124,7 @@ def alec_server(tmp_path: Path) -> Iterator[Server]:
     log = tmp_path / "server.log"
     with log.open("w") as out:
         proc = subprocess.Popen(
-            [*alec, "serve", "--host", "127.0.0.1", "--port", str(port)],
+            [*alec, "serve", "--host", "127.0.0.1", "--port", str(port), *extra],
             env=env,
             cwd=tmp_path,
             stdout=out,
@@ -133,7 +133,7 @@ def alec_server(tmp_path: Path) -> Iterator[Server]:
     url = f"http://127.0.0.1:{port}"
     server = Server(url, token, log)
     try:
-        deadline = time.monotonic() + 90
+        deadline = time.monotonic() + startup_s
         while True:
             if proc.poll() is not None:
                 pytest.fail(f"alec serve exited with {proc.returncode}:\n{server.output()}")
@@ -144,7 +144,10 @@ def alec_server(tmp_path: Path) -> Iterator[Server]:
             except OSError:
                 pass
             if time.monotonic() > deadline:
-                pytest.fail(f"alec serve did not answer /healthz within 90 s:\n{server.output()}")
+                pytest.fail(
+                    f"alec serve did not answer /healthz within {startup_s:.0f} s:\n"
+                    f"{server.output()}"
+                )
             time.sleep(0.25)
         yield server
     finally:
@@ -154,3 +157,45 @@ def alec_server(tmp_path: Path) -> Iterator[Server]:
         except subprocess.TimeoutExpired:
             proc.kill()
             proc.wait(timeout=10)
+
+
+@pytest.fixture
+def alec_server(tmp_path: Path) -> Iterator[Server]:
+    """`alec serve` with a fresh database, one worker (the machine is shared), and a token."""
+    yield from serve(tmp_path)
+
+
+def run_browser_script(tools: Tools, name: str, server: Server, timeout_s: float) -> str:
+    """Run tests/frontend/`name` (a playwright-core script) against `server`; its output, or
+    a test failure with the output and the server's log."""
+    shots = os.environ.get("ALEC_SCREENSHOTS", str(tools.repo / "artifacts" / "screenshots"))
+    env = {
+        **os.environ,
+        "ALEC_URL": server.url,
+        "ALEC_TOKEN": server.token,
+        "ALEC_SCREENSHOTS": shots,
+    }
+    script = tools.repo / "tests" / "frontend" / name
+    try:
+        run = subprocess.run(
+            [tools.node, str(script)],
+            env=env,
+            cwd=tools.repo,
+            capture_output=True,
+            text=True,
+            timeout=timeout_s,
+            check=False,
+        )
+    except subprocess.TimeoutExpired as exc:
+        pytest.fail(
+            f"{name} timed out after {timeout_s:.0f} s:\n{exc.stdout}\n{exc.stderr}\n"
+            f"--- server log ---\n{server.output()}",
+            pytrace=False,
+        )
+    if run.returncode != 0:
+        pytest.fail(
+            f"{name} exited with {run.returncode}:\n{run.stdout}\n{run.stderr}\n"
+            f"--- server log ---\n{server.output()}",
+            pytrace=False,
+        )
+    return run.stdout

@@ -9,11 +9,11 @@ Screenshots of every page land in artifacts/screenshots/ (or $ALEC_SCREENSHOTS).
 
 from __future__ import annotations
 
-import os
-import subprocess
 from typing import Any
 
 import pytest
+
+from tests.frontend.conftest import run_browser_script
 
 pytestmark = pytest.mark.browser
 
@@ -21,35 +21,4 @@ TIMEOUT_S = 150
 
 
 def test_dashboard_end_to_end(browser_tools: Any, alec_server: Any) -> None:
-    repo = browser_tools.repo
-    shots = os.environ.get("ALEC_SCREENSHOTS", str(repo / "artifacts" / "screenshots"))
-    env = {
-        **os.environ,
-        "ALEC_URL": alec_server.url,
-        "ALEC_TOKEN": alec_server.token,
-        "ALEC_SCREENSHOTS": shots,
-    }
-    script = repo / "tests" / "frontend" / "e2e.mjs"
-    try:
-        run = subprocess.run(
-            [browser_tools.node, str(script)],
-            env=env,
-            cwd=repo,
-            capture_output=True,
-            text=True,
-            timeout=TIMEOUT_S,
-            check=False,
-        )
-    except subprocess.TimeoutExpired as exc:
-        pytest.fail(
-            f"e2e.mjs timed out after {TIMEOUT_S} s:\n{exc.stdout}\n{exc.stderr}\n"
-            f"--- server log ---\n{alec_server.output()}",
-            pytrace=False,
-        )
-    if run.returncode != 0:
-        pytest.fail(
-            f"e2e.mjs exited with {run.returncode}:\n{run.stdout}\n{run.stderr}\n"
-            f"--- server log ---\n{alec_server.output()}",
-            pytrace=False,
-        )
-    print(run.stdout)
+    print(run_browser_script(browser_tools, "e2e.mjs", alec_server, TIMEOUT_S))
