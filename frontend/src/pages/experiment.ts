@@ -24,6 +24,7 @@ import { digitsFor, fmtDuration, fmtMeanCi, fmtNum, fmtSteps } from '../stats';
 import { getToken } from '../token';
 import type { Page } from './page';
 import { gapNote } from './paperPage';
+import { PAPER_PROTOCOL } from '../form';
 
 export function summaryTable(exp: Experiment, summary: Summary): HTMLTableElement {
   const paper = paperRows(exp.preset)[0];
@@ -133,9 +134,12 @@ export const experimentPage: Page = (root, route) => {
   // -- layout ---------------------------------------------------------------------------------
   const headerSlot = h('div');
   const gapSlot = h('div', { class: 'gap-slot' });
-  /** Where this experiment's table cells differ from the paper's (the server's paper page). */
+  /** Where this experiment's table cells differ from the paper's (the server's paper page);
+   * only for a run of the paper's trial length and periods (a short test run is no
+   * reproduction to hold against the paper). */
   const loadGaps = async (e: Experiment) => {
-    if (!paperRows(e.preset).length || e.status !== 'completed') return;
+    const paperLike = e.spec.steps === PAPER_PROTOCOL.steps && e.spec.period === PAPER_PROTOCOL.period;
+    if (!paperRows(e.preset).length || e.status !== 'completed' || !paperLike) return;
     try {
       const p = await api.getPaper([e.id]);
       if (alive) clear(gapSlot, gapNote(p.gaps.filter((g) => g.experiment_id === e.id)));
