@@ -513,7 +513,9 @@ class CompareCheckRequest(BaseModel):
         json_schema_extra={"examples": [{"experiments": [1, 2, 3]}]},
     )
 
-    experiments: Annotated[list[Annotated[int, Field(ge=1)]], Field(min_length=2, max_length=20)]
+    experiments: Annotated[
+        list[Annotated[int, Field(ge=1, le=2**31)]], Field(min_length=2, max_length=20)
+    ]
     """Experiment ids; each of the others is checked against the first."""
 
 

@@ -42,7 +42,7 @@ async def get_paper(
     ids: Annotated[
         str | None,
         Query(
-            pattern=r"^[0-9]+(,[0-9]+){0,39}$",
+            pattern=r"^[0-9]{1,9}(,[0-9]{1,9}){0,39}$",
             description="Comma-separated experiment ids (default: the newest completed "
             "experiment of each paper controller in the reproduction world).",
         ),
