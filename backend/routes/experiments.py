@@ -25,7 +25,18 @@ from backend.deps import (
     SubmitToken,
 )
 from backend.dispatcher import progress_payload
-from backend.routes.common import R401, R403, R404, R409, R422, R503, dumps, json_response, public
+from backend.routes.common import (
+    R401,
+    R403,
+    R404,
+    R409,
+    R422,
+    R503,
+    dumps,
+    json_response,
+    public,
+    revision,
+)
 from backend.schemas import (
     CheckpointsPublic,
     CurvesPublic,
@@ -194,9 +205,18 @@ def list_experiments(
     preset: Annotated[
         str | None, Query(max_length=100, description="Only this controller preset.")
     ] = None,
+    q: Annotated[
+        str | None,
+        Query(
+            max_length=200,
+            description="Only experiments whose name or preset contains this text (any case).",
+        ),
+    ] = None,
 ) -> ExperimentsPublic:
-    """A page of experiments, newest first, with the total count."""
-    rows, total = store.list_experiments(limit=limit, offset=offset, status=status_, preset=preset)
+    """A page of experiments, newest first, with the total count of those matching."""
+    rows, total = store.list_experiments(
+        limit=limit, offset=offset, status=status_, preset=preset, text=q
+    )
     data = [public(r, services.dispatcher) for r in rows]
     return ExperimentsPublic(data=data, count=total, limit=limit, offset=offset)
 
@@ -205,10 +225,6 @@ def list_experiments(
 def get_experiment(exp: ExperimentDep, services: ServicesDep) -> ExperimentPublic:
     """One experiment: status, progress (0–1), trials done/total and ETA."""
     return public(exp, services.dispatcher)
-
-
-def _revision(exp: ExperimentRecord) -> tuple[object, ...]:
-    return (exp.created_at.isoformat(), exp.periods_done, exp.status)
 
 
 def _etag(kind: str, exp: ExperimentRecord, variant: object) -> str:
@@ -222,7 +238,7 @@ def _cached(
     etag = _etag(kind, exp, variant)
     if request.headers.get("if-none-match") == etag:
         return etag, Response(status_code=304, headers={"ETag": etag}), None
-    return etag, None, cache.get((kind, exp.id, variant), _revision(exp))
+    return etag, None, cache.get((kind, exp.id, variant), revision(exp))
 
 
 def _matrices(store: Store, exp: ExperimentRecord) -> analysis.Matrices:
@@ -249,7 +265,7 @@ async def get_curves(
         return not_modified
     if body is None:
         body = await anyio.to_thread.run_sync(_curves_body, store, exp, trials)
-        cache.put(("curves", exp.id, trials), _revision(exp), body)
+        cache.put(("curves", exp.id, trials), revision(exp), body)
     return json_response(body, etag)
 
 
@@ -274,7 +290,7 @@ async def get_summary(
         return not_modified
     if body is None:
         body = await anyio.to_thread.run_sync(_summary_body, store, exp)
-        cache.put(("summary", exp.id, 0), _revision(exp), body)
+        cache.put(("summary", exp.id, 0), revision(exp), body)
     return json_response(body, etag)
 
 
@@ -296,7 +312,7 @@ def list_trials(exp: ExperimentDep, store: StoreDep) -> TrialsPublic:
     data = [
         TrialPublic(
             index=t.index,
-            seed=t.seed,
+            seed=str(t.seed),
             status=t.status,
             attempts=t.attempts,
             heartbeat=t.heartbeat,

@@ -20,9 +20,15 @@ export type Presets = Schemas['PresetsPublic'];
 export type CompareRequest = Schemas['CompareRequest'];
 export type CompareResponse = Schemas['CompareResponse'];
 export type Comparison = Schemas['Comparison'];
+export type CompareCheck = Schemas['CompareCheckResponse'];
+export type PairCheck = Schemas['PairCheck'];
 /** The data of an SSE event (documented inline on the events routes, not as a component). */
 export type ProgressEvent =
   operations['all_events_api_events_get']['responses'][200]['content']['text/event-stream'];
+export type Paper = Schemas['PaperPublic'];
+export type PaperGap = Schemas['PaperGap'];
+export type PaperTableCell = Schemas['PaperTableCell'];
+export type Notes = Schemas['NotesPublic'];
 export type FieldError = Schemas['FieldError'];
 export type ValidationProblem = Schemas['ValidationProblem'];
 
@@ -133,6 +139,8 @@ export interface ListQuery {
   offset?: number;
   status?: ExperimentStatus | null;
   preset?: string | null;
+  /** Name or preset contains this (any case); filtered on the server, so `count` is exact. */
+  q?: string | null;
 }
 
 export const api = {
@@ -179,9 +187,16 @@ export const api = {
       undefined,
       o,
     ),
+  /** The paper's tables, verdicts and claims from `ids` (default: the server's choice). */
+  getPaper: (ids: number[] | null, o?: RequestOptions) =>
+    request<Paper>('GET', apiPath('/api/paper', {}, { ids: ids?.length ? ids.join(',') : null }), undefined, o),
+  getNotes: (o?: RequestOptions) => request<Notes>('GET', apiPath('/api/paper/notes'), undefined, o),
   listPresets: (o?: RequestOptions) => request<Presets>('GET', apiPath('/api/presets'), undefined, o),
   compare: (body: CompareRequest, o?: RequestOptions) =>
     request<CompareResponse>('POST', apiPath('/api/compare'), body, o),
+  /** Before the tests: can each experiment be tested against the first, and how do they differ. */
+  compareCheck: (experiments: number[], o?: RequestOptions) =>
+    request<CompareCheck>('POST', apiPath('/api/compare/check'), { experiments }, o),
 };
 
 /** An event stream's URL. EventSource cannot send an Authorization header, so a stored token

@@ -2,16 +2,25 @@
 // computed on the server; nothing here estimates anything).
 import type { CurveStats, Curves } from './api';
 
-/** Lower and upper edges of the 95 % CI band: mean ∓ ci95, null where either is unknown. */
-export function band(mean: readonly (number | null)[], ci95: readonly (number | null)[]) {
+/** An indicator's possible values (lab.spec.INDICATOR_RANGES); null = unbounded. */
+export type Range = readonly [number | null, number | null];
+
+/**
+ * Lower and upper edges of the 95 % CI band: mean ∓ ci95, null where either is unknown, clipped
+ * to the indicator's `range` (a band past energy 1 or below 0 collisions shows impossible
+ * values; the tables keep the unclipped numbers).
+ */
+export function band(mean: readonly (number | null)[], ci95: readonly (number | null)[], range: Range = [null, null]) {
+  const [lo, hi] = range;
+  const clip = (v: number) => Math.min(hi ?? Infinity, Math.max(lo ?? -Infinity, v));
   const lower: (number | null)[] = [];
   const upper: (number | null)[] = [];
   for (let i = 0; i < mean.length; i++) {
     const m = mean[i];
     const c = ci95[i];
     const ok = m !== null && m !== undefined && c !== null && c !== undefined && Number.isFinite(m) && Number.isFinite(c);
-    lower.push(ok ? m - c : null);
-    upper.push(ok ? m + c : null);
+    lower.push(ok ? clip(m - c) : null);
+    upper.push(ok ? clip(m + c) : null);
   }
   return { lower, upper };
 }
@@ -52,9 +61,17 @@ export function fmtMeanCi(mean: number | null | undefined, ci: number | null | u
     : `${fmtNum(mean, digits)} ± ${fmtNum(ci, digits)}`;
 }
 
-export function fmtP(p: number | null | undefined): string {
+/**
+ * A p-value as text. A permutation p of 0 only says no relabelling reached the observed F: with
+ * K permutations it reads "< 1/K" ("< 1e-4" for K = 10,000), never "0" (lab.stats.format_p).
+ */
+export function fmtP(p: number | null | undefined, permutations?: number | null): string {
   if (p === null || p === undefined || !Number.isFinite(p)) return '—';
-  if (p === 0) return '0';
+  if (p === 0) {
+    if (!permutations) return '0';
+    const [mantissa, exponent] = (1 / permutations).toExponential(0).split('e');
+    return `< ${mantissa}e${Number(exponent)}`;
+  }
   if (p < 1e-4) return p.toExponential(1);
   return p < 0.01 ? p.toFixed(4) : p.toFixed(3);
 }

@@ -10,6 +10,14 @@ describe('band', () => {
   it('keeps lengths aligned with the input', () => {
     expect(band([], []).lower).toEqual([]);
   });
+  it('clips the band to the indicator’s range (energy 0–1, distance ≥ 0)', () => {
+    const energy = band([0.95, 0.02], [0.1, 0.05], [0, 1]);
+    expect(energy.upper[0]).toBe(1);
+    expect(energy.lower[1]).toBe(0);
+    expect(energy.lower[0]).toBeCloseTo(0.85);
+    expect(band([0.1], [0.3], [0, null]).lower).toEqual([0]);
+    expect(band([0.1], [0.3], [0, null]).upper[0]).toBeCloseTo(0.4);
+  });
 });
 
 describe('x axis', () => {
@@ -45,6 +53,9 @@ describe('formatting', () => {
   });
   it('formats p-values, durations and step counts', () => {
     expect(fmtP(0)).toBe('0');
+    expect(fmtP(0, 10_000)).toBe('< 1e-4');
+    expect(fmtP(0, 100_000)).toBe('< 1e-5');
+    expect(fmtP(0.0042, 10_000)).toBe('0.0042');
     expect(fmtP(0.00001)).toBe('1.0e-5');
     expect(fmtP(0.0042)).toBe('0.0042');
     expect(fmtP(0.31)).toBe('0.310');

@@ -23,6 +23,8 @@ import { subscribe } from '../sse';
 import { digitsFor, fmtDuration, fmtMeanCi, fmtNum, fmtSteps } from '../stats';
 import { getToken } from '../token';
 import type { Page } from './page';
+import { gapNote } from './paperPage';
+import { PAPER_PROTOCOL } from '../form';
 
 export function summaryTable(exp: Experiment, summary: Summary): HTMLTableElement {
   const paper = paperRows(exp.preset)[0];
@@ -86,7 +88,8 @@ export function rulesTable(rules: Rules, onlyMatching: boolean): HTMLTableElemen
       h('tr', null,
         h('th', { scope: 'col' }, 'Rule'),
         h('th', { scope: 'col' }, 'Behaviour'),
-        inputs.map((k) => h('th', { scope: 'col', class: 'cond', title: `condition interval on the ${k} input` }, k)),
+        // One CSV column per bound: the cells below export [lo, hi] as two values.
+        inputs.map((k) => h('th', { scope: 'col', class: 'cond', title: `condition interval on the ${k} input`, 'data-csv': JSON.stringify([`${k}_lo`, `${k}_hi`]) }, k)),
         ['SR', 'PM', 'NM', 'Age (steps)', 'Last use', 'Matches'].map((c) => h('th', { scope: 'col', class: 'num' }, c)))),
     h('tbody', null,
       list.length === 0
@@ -96,7 +99,7 @@ export function rulesTable(rules: Rules, onlyMatching: boolean): HTMLTableElemen
             return h('tr', { class: r.matches ? 'match' : null, 'data-rule': String(r.id) },
               h('td', { class: 'num' }, String(r.id)),
               h('td', null, String(r.behaviour ?? '')),
-              inputs.map((k) => h('td', { class: 'cond mono', 'data-csv': JSON.stringify(cond[k] ?? '') }, iv(cond[k]))),
+              inputs.map((k) => h('td', { class: 'cond mono', 'data-csv': JSON.stringify(Array.isArray(cond[k]) ? cond[k] : ['', '']) }, iv(cond[k]))),
               h('td', { class: 'num', 'data-csv': String(r.sr) }, fmtNum(r.sr as number, 3)),
               h('td', { class: 'num', 'data-csv': String(r.pm) }, fmtNum(r.pm as number, 1)),
               h('td', { class: 'num', 'data-csv': String(r.nm) }, fmtNum(r.nm as number, 1)),
@@ -130,6 +133,20 @@ export const experimentPage: Page = (root, route) => {
 
   // -- layout ---------------------------------------------------------------------------------
   const headerSlot = h('div');
+  const gapSlot = h('div', { class: 'gap-slot' });
+  /** Where this experiment's table cells differ from the paper's (the server's paper page);
+   * only for a run of the paper's trial length and periods (a short test run is no
+   * reproduction to hold against the paper). */
+  const loadGaps = async (e: Experiment) => {
+    const paperLike = e.spec.steps === PAPER_PROTOCOL.steps && e.spec.period === PAPER_PROTOCOL.period;
+    if (!paperRows(e.preset).length || e.status !== 'completed' || !paperLike) return;
+    try {
+      const p = await api.getPaper([e.id]);
+      if (alive) clear(gapSlot, gapNote(p.gaps.filter((g) => g.experiment_id === e.id)));
+    } catch (err) {
+      console.warn('paper gaps failed', err);
+    }
+  };
   const chartsSlot = h('div', { class: 'charts-slot' });
   const summarySlot = h('div', { class: 'table-wrap' });
   const trialsSlot = h('div', { class: 'table-wrap' });
@@ -222,6 +239,7 @@ export const experimentPage: Page = (root, route) => {
     rules = cognitive ? rulesBrowser(e) : null;
     clear(root,
       headerSlot,
+      gapSlot,
       card('Learning curves', chartsSlot, [trialsLabel], { 'data-testid': 'curves' }),
       h('div', { class: 'two-col' },
         card('Summary', [summaryNote, summarySlot], [csvButton(`experiment-${e.id}-summary.csv`, () => summaryEl)], { 'data-testid': 'summary' }),
@@ -231,6 +249,22 @@ export const experimentPage: Page = (root, route) => {
     renderTrials(t);
     grid = chartGrid(chartsSlot, source(), `experiment-${e.id}`, e.spec.steps);
     void c;
+  };
+
+  /** The experiment reached a terminal status: what the progress events do not carry (the
+   * finish time, the error) comes from the experiment itself, and the final checkpoints make
+   * the rule set available. */
+  const finished = async () => {
+    try {
+      const e = await api.getExperiment(id);
+      if (!alive) return;
+      exp = e;
+      renderHeader(e);
+      void loadGaps(e);
+    } catch (err) {
+      console.warn('refetch after the end failed', err);
+    }
+    rules?.refresh();
   };
 
   // -- data -----------------------------------------------------------------------------------
@@ -247,6 +281,7 @@ export const experimentPage: Page = (root, route) => {
         renderSummary(s);
         renderTrials(t);
       });
+      rules?.refreshIfEmpty(); // checkpoints appear while it runs
     } catch (err) {
       console.warn('refresh failed', err);
     }
@@ -283,6 +318,7 @@ export const experimentPage: Page = (root, route) => {
       exp = e;
       curves = c;
       await measureRender('experiment', () => renderAll(e, c, s, t), { periods: c.periods.length });
+      void loadGaps(e);
       if (!TERMINAL.has(e.status)) {
         sub = subscribe(eventsUrl(id), {
           onEvent: (ev) => {
@@ -294,7 +330,7 @@ export const experimentPage: Page = (root, route) => {
             if (TERMINAL.has(ev.status)) {
               trialCurves = null;
               scheduleRefresh(true);
-              rules?.refresh();
+              void finished();
             } else scheduleRefresh();
           },
           closeWhen: (ev) => TERMINAL.has(ev.status) || ev.type === 'deleted',
@@ -325,14 +361,20 @@ function rulesBrowser(exp: Experiment) {
   const note = h('p', { class: 'muted small' });
   let table: HTMLTableElement | null = null;
   let rules: Rules | null = null;
+  // Reloads overlap (progress events, the end, a click): only the latest one may draw.
+  let latest = 0;
+  let loading = false;
 
-  const loadRules = async () => {
+  const loadRules = async (ticket = ++latest) => {
     const trial = Number(trialSel.value);
     const period = periodSel.value === '' ? null : Number(periodSel.value);
     try {
-      rules = await api.getRules(exp.id, trial, period);
+      const got = await api.getRules(exp.id, trial, period);
+      if (ticket !== latest) return;
+      rules = got;
       draw();
     } catch (err) {
+      if (ticket !== latest) return;
       rules = null;
       clear(slot, h('p', { class: 'muted' }, (err as Error).message));
     }
@@ -346,15 +388,20 @@ function rulesBrowser(exp: Experiment) {
     clear(slot, table);
   };
   const loadPeriods = async () => {
+    const ticket = ++latest;
     const trial = Number(trialSel.value);
+    loading = true;
     try {
       const cp = await api.getCheckpoints(exp.id, trial);
+      if (ticket !== latest) return;
       clear(periodSel, cp.periods.length
         ? [...cp.periods].reverse().map((p) => h('option', { value: p }, `period ${p} (step ${((p + 1) * exp.spec.period).toLocaleString('en-US')})`))
         : h('option', { value: '' }, 'no checkpoint yet'));
-      await loadRules();
+      await loadRules(ticket);
     } catch (err) {
-      clear(slot, h('p', { class: 'muted' }, (err as Error).message));
+      if (ticket === latest) clear(slot, h('p', { class: 'muted' }, (err as Error).message));
+    } finally {
+      if (ticket === latest) loading = false;
     }
   };
   trialSel.addEventListener('change', () => void loadPeriods());
@@ -371,6 +418,10 @@ function rulesBrowser(exp: Experiment) {
     /** Re-read the checkpoint list (new ones appear while the experiment runs). */
     refresh() {
       void loadPeriods();
+    },
+    /** Re-read it only while it has none (a running experiment's first checkpoint). */
+    refreshIfEmpty() {
+      if (!rules && !loading) void loadPeriods();
     },
     show(i: number) {
       trialSel.value = String(i);

@@ -1,0 +1,35 @@
+"""Issue 18's dashboard half in headless Chromium, against a real `alec serve` that imported the
+committed reproduction (results/gadanho2003-20x3000000: 20 experiments × 20 trials × 60
+periods): exact seeds in the trials table and CSV, the rules CSV's columns, Finished and the rule
+set from the event stream, compare's reasons and warnings in words, the list's filter counter,
+/docs offline, no table overflow at 1280×800 and 1920×1080, honest verdicts and clipped bands,
+the paper page, twenty curves and their tests, the paper-protocol preset. The browser part is
+tests/frontend/watch_compare.mjs; screenshots go to artifacts/screenshots/issue18-*.png.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+from tests.frontend.conftest import REPO, Server, run_browser_script, serve
+
+pytestmark = pytest.mark.browser
+
+RESULTS = REPO / "results" / "gadanho2003-20x3000000"
+TIMEOUT_S = 480
+
+
+@pytest.fixture
+def reproduction_server(tmp_path: Path) -> Iterator[Server]:
+    """`alec serve --import` of the committed reproduction, with a submit token."""
+    if not RESULTS.is_dir():
+        pytest.skip(f"no committed reproduction at {RESULTS}")
+    yield from serve(tmp_path, "--import", str(RESULTS), startup_s=180)
+
+
+def test_watch_and_compare(browser_tools: Any, reproduction_server: Server) -> None:
+    print(run_browser_script(browser_tools, "watch_compare.mjs", reproduction_server, TIMEOUT_S))
