@@ -52,14 +52,23 @@ def world_of(rec: ExperimentRecord) -> str:
     return str(world.get("name", "default")) if isinstance(world, dict) else "default"
 
 
+PAPER_WORLDS = (REPRODUCTION_WORLD, "gadanho2003")
+"""Where the page's default looks, newest calibration first: until a reproduction in the
+current world is imported, the page shows the first one (results/gadanho2003-20x3000000)."""
+
+
 def default_experiments(store: Store) -> list[ExperimentRecord]:
-    """The newest completed experiment of each paper controller in the reproduction world, in
-    the paper's order (controllers never run there are left out)."""
-    newest: dict[str, ExperimentRecord] = {}
-    for rec in store.experiments_with_status("completed"):  # oldest first: later ones win
-        if rec.preset and world_of(rec) == REPRODUCTION_WORLD:
-            newest[rec.preset] = rec
-    return [newest[p] for p in paper_controllers() if p in newest]
+    """The newest completed experiment of each paper controller in the first of `PAPER_WORLDS`
+    that has any, in the paper's order (controllers never run there are left out)."""
+    done = list(store.experiments_with_status("completed"))  # oldest first: later ones win
+    for world in PAPER_WORLDS:
+        newest: dict[str, ExperimentRecord] = {}
+        for rec in done:
+            if rec.preset and world_of(rec) == world:
+                newest[rec.preset] = rec
+        if newest:
+            return [newest[p] for p in paper_controllers() if p in newest]
+    return []
 
 
 def results_of(store: Store, rec: ExperimentRecord) -> Results:
@@ -245,7 +254,7 @@ def paper_page(
     ]
     tables, gaps = _tables(runs, labels, ids)
     return PaperPublic(
-        world=REPRODUCTION_WORLD,
+        world=world_of(pairs[0][0]) if pairs else REPRODUCTION_WORLD,
         chosen="default" if chosen == "default" else "ids",
         experiments=[
             PaperExperiment(

@@ -854,7 +854,9 @@ class PaperPublic(BaseModel):
     )
 
     world: str
-    """The reproduction world (lab.reproduce.REPRODUCTION_WORLD): the default picks from it."""
+    """The world of the experiments shown: by default the reproduction world
+    (lab.reproduce.REPRODUCTION_WORLD), or the first calibration's while the current world has
+    no imported reproduction."""
     chosen: Literal["default", "ids"]
     """default: the newest complete experiment of each paper controller in that world;
     ids: the experiments asked for."""
