@@ -10,6 +10,13 @@ The live server (`live.server`) listens on 127.0.0.1 only; browsers reach it her
 one self-contained index.html that opens a websocket to its own URL without the query string
 (`/live/` → `ws(s)://host/live`), so both HTTP and the websocket go through this router.
 
+What to show comes from the address: `/live/?experiment=16&trial=5&period=3` (or `&step=S`)
+redirects to `/live/experiment/16/trial/5/period/3/`, the same page under a path that carries
+the choice, because the page's websocket URL keeps the path but drops the query. The websocket
+of that page (`/live/experiment/16/trial/5/period/3`) is relayed to the live server as
+`ws://127.0.0.1:PORT/?experiment=16&trial=5&period=3`, where the session reads it
+(`live.server`). A value that is not a whole number is a 422 naming the parameter.
+
 Authentication follows the API's read rule: open while the API binds to loopback, otherwise a
 valid token is needed. Browsers cannot set headers on a websocket, so besides
 `Authorization: Bearer TOKEN` the token is accepted as `?token=` (the page is then redirected
@@ -28,6 +35,7 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import errno
+import logging
 import os
 import socket
 import subprocess
@@ -55,7 +63,11 @@ from backend.routes.common import R401, R404
 from backend.services import Services
 from backend.settings import Settings, is_loopback
 
+log = logging.getLogger("alec.live_proxy")
+
 PREFIX = "/live"
+SELECTION = ("experiment", "trial", "period", "step")
+"""URL parameters that choose what the live view opens (each a whole number ≥ 0)."""
 COOKIE = "alec_live_token"
 """The cookie that carries the token for the page's websocket (HttpOnly, Path=/live)."""
 TokenCheck = Callable[[str | None], bool]
@@ -108,6 +120,30 @@ def _unauthorized() -> HTTPException:
     )
 
 
+def _whole(name: str, raw: str) -> int:
+    if not raw.isdigit() or len(raw) > 12:
+        raise HTTPException(
+            status.HTTP_422_UNPROCESSABLE_ENTITY, f"{name}: must be a whole number ≥ 0, got {raw!r}"
+        )
+    return int(raw)
+
+
+def split_selection(path: str) -> tuple[dict[str, int], str]:
+    """`experiment/16/trial/5/rest` -> ({experiment: 16, trial: 5}, "rest"): the leading
+    key/value segments that choose what to show, and the path left for the live server."""
+    parts = path.split("/")
+    chosen: dict[str, int] = {}
+    while len(parts) >= 2 and parts[0] in SELECTION:
+        chosen[parts[0]] = _whole(parts[0], parts[1])
+        parts = parts[2:]
+    return chosen, "/".join(parts)
+
+
+def selection_path(chosen: Mapping[str, int]) -> str:
+    """{experiment: 16, trial: 5} -> "experiment/16/trial/5/" (SELECTION order)."""
+    return "".join(f"{k}/{chosen[k]}/" for k in SELECTION if k in chosen)
+
+
 def live_router(live_port: int, token_check: TokenCheck) -> APIRouter:
     """The `/live` routes proxying to the viser server at 127.0.0.1:`live_port`."""
     router = APIRouter(prefix=PREFIX, include_in_schema=False)
@@ -135,6 +171,14 @@ def live_router(live_port: int, token_check: TokenCheck) -> APIRouter:
             )
             _set_cookie(response, request, token)
             return response
+        chosen, path = split_selection(path)
+        asked = {k: _whole(k, query.pop(k)) for k in SELECTION if k in query}
+        if asked:  # the page's websocket drops the query: carry the choice in the path
+            rest = f"?{urlencode(query)}" if query else ""
+            where = selection_path({**chosen, **asked})
+            return RedirectResponse(
+                f"{PREFIX}/{where}{path}{rest}", status.HTTP_307_TEMPORARY_REDIRECT
+            )
         client = httpx.AsyncClient(timeout=30.0)
         headers = {  # pass the client's encodings (httpx would add its own)
             "Accept": request.headers.get("accept", "*/*"),
@@ -162,10 +206,15 @@ def live_router(live_port: int, token_check: TokenCheck) -> APIRouter:
             background=BackgroundTask(close),
         )
 
-    async def live_ws(websocket: WebSocket) -> None:
+    async def live_ws(websocket: WebSocket, path: str = "") -> None:
         token = _token(websocket.headers, dict(websocket.query_params), dict(websocket.cookies))
         if not await allowed(token):
             await websocket.close(code=1008, reason="an API token is needed")
+            return
+        try:
+            chosen, _ = split_selection(path.strip("/"))
+        except HTTPException:
+            await websocket.close(code=1008, reason="a live view parameter is not a number")
             return
         offered = [
             p.strip()
@@ -174,7 +223,7 @@ def live_router(live_port: int, token_check: TokenCheck) -> APIRouter:
         ]
         try:
             upstream_ws = await ws_connect(
-                f"ws://{upstream}/",
+                f"ws://{upstream}/" + (f"?{urlencode(chosen)}" if chosen else ""),
                 subprotocols=[websockets.Subprotocol(p) for p in offered] or None,
                 max_size=None,
                 compression=None,
@@ -209,16 +258,24 @@ def live_router(live_port: int, token_check: TokenCheck) -> APIRouter:
             for t in tasks:
                 t.cancel()
             for t in tasks:
-                with contextlib.suppress(
-                    asyncio.CancelledError, WebSocketDisconnect, websockets.WebSocketException
+                with contextlib.suppress(  # either side hanging up ends the relay
+                    asyncio.CancelledError,
+                    WebSocketDisconnect,
+                    websockets.WebSocketException,
+                    RuntimeError,
+                    OSError,
                 ):
                     await t
             await upstream_ws.close()
-            with contextlib.suppress(RuntimeError):
+            # A browser closing its tab is the normal end of a session, not an error: the
+            # socket may already be gone when we close our side.
+            with contextlib.suppress(RuntimeError, WebSocketDisconnect, OSError):
                 await websocket.close()
+            log.debug("live view websocket closed (%s)", websocket.client)
 
     router.add_api_websocket_route("", live_ws)
     router.add_api_websocket_route("/", live_ws)
+    router.add_api_websocket_route("/{path:path}", live_ws)
     return router
 
 

@@ -30,6 +30,15 @@ the Khepera moves 5 mm per step, so 1× is 150 mm/s and a corner-to-corner run (
 paper footnote 4) takes about 3 s."""
 DEFAULT_SPEED = "10× (300 steps/s)"
 PLOT_POINTS = 400
+"""Points per plotted window: one per window/PLOT_POINTS steps."""
+PLOT_SECONDS = 20.0
+"""A window of the Plots tab spans this many seconds of playback at the chosen speed."""
+PLOT_MIN_WINDOW = 1_000
+"""The narrowest window (steps), so that slow speeds still show some history."""
+PLOT_FAST_WINDOW = 50_000
+"""The window at 'as fast as possible' (steps; one paper period)."""
+PLOT_KEEP = 0.25
+"""When the replay reaches a window's right edge, the next window keeps this share of it."""
 STATE_NAMES = ("Target", "Recovery", "Danger")
 VARIABLE_NAMES = ("energy", "welfare", "activity")
 SHORT_INPUT = {
@@ -246,21 +255,38 @@ class Panels:
         panel.dock_right()
         panel.set_width(560)
         self.panel = panel
-        x = np.zeros(2)
+        x = np.array([0.0, 1.0])
         with panel.add_tab("Plots", viser.Icon.CHART_LINE):
             self.plot_h = gui.add_uplot(
                 (x, x, x, x),
                 (
                     up.Series(label="step"),
-                    up.Series(label="energy", stroke="#2e7d32", width=2),
-                    up.Series(label="welfare", stroke="#1565c0", width=2),
-                    up.Series(label="activity", stroke="#8e24aa", width=2),
+                    *(
+                        up.Series(label=n, stroke=c, width=2)
+                        for n, c in zip(VARIABLE_NAMES, VARIABLE_COLOURS, strict=True)
+                    ),
                 ),
                 title="homeostatic variables",
-                scales={"x": up.Scale(time=False), "y": up.Scale(range=(0.0, 1.0))},
-                aspect=2.0,
+                scales=_scales((0.0, 1.0), (0.0, 1.0)),
+                padding=_PLOT_PADDING,
+                aspect=2.2,
             )
-            self.plot_states = gui.add_html("")
+            self.plot_states = gui.add_uplot(
+                (x, x, x, x),
+                (
+                    up.Series(label="step"),
+                    *(
+                        up.Series(label=f"{n} state", stroke=c, width=2)
+                        for n, c in zip(VARIABLE_NAMES, VARIABLE_COLOURS, strict=True)
+                    ),
+                ),
+                title="their states",
+                scales=_scales((0.0, 1.0), (-0.3, 2.3)),
+                axes=(up.Axis(), up.Axis(splits=(0.0, 1.0, 2.0), values=STATE_NAMES, size=72)),
+                padding=_PLOT_PADDING,
+                aspect=3.2,
+            )
+            self.plot_now = gui.add_html("")
             self.plot_phi = gui.add_uplot(
                 (x, x),
                 (
@@ -268,9 +294,11 @@ class Panels:
                     up.Series(label="well-being φ", stroke="#d84315", width=2),
                 ),
                 title="well-being φ (the reinforcement)",
-                scales={"x": up.Scale(time=False)},
-                aspect=2.4,
+                scales=_scales((0.0, 1.0), None),
+                padding=_PLOT_PADDING,
+                aspect=2.6,
             )
+        self._window: tuple[float, float] = (0.0, 1.0)
         with panel.add_tab("Rules", viser.Icon.LIST_DETAILS):
             self.rules = gui.add_html(rules_html(None, dict.fromkeys(INPUTS, 0.0)))
         with panel.add_tab("Events", viser.Icon.BOLT):
@@ -291,17 +319,99 @@ class Panels:
         value = current if current in options else options[0]
         set_value(self.experiment, value)
 
-    def set_plots(self, buf: np.ndarray, states: Sequence[int]) -> None:
-        """buf: (k, 5) rows of step, energy, welfare, activity, φ."""
+    def set_plots(self, trace: PlotTrace, states: Sequence[int]) -> None:
+        """Draw the trace's rows on its window's fixed step axis."""
+        buf = trace.rows()
         if len(buf) < 2:  # uPlot needs two points: hold the one we have for a step
-            buf = np.zeros((1, 5)) if len(buf) == 0 else buf
+            buf = np.zeros((1, TRACE_COLUMNS)) if len(buf) == 0 else buf
             buf = np.repeat(buf[:1], 2, axis=0)
             buf[1, 0] += 1
-        cols = [np.ascontiguousarray(buf[:, k]) for k in range(5)]  # viser sends raw buffers
+        cols = [np.ascontiguousarray(buf[:, k]) for k in range(TRACE_COLUMNS)]  # raw buffers
+        window = trace.window
+        if window != self._window:  # a new window: pin the step axis to it
+            self._window = window
+            self.plot_h.scales = _scales(window, (0.0, 1.0))
+            self.plot_states.scales = _scales(window, (-0.3, 2.3))
+            self.plot_phi.scales = _scales(window, None)
         self.plot_h.data = (cols[0], cols[1], cols[2], cols[3])
+        # States are drawn a little apart so that equal states do not hide each other.
+        self.plot_states.data = (cols[0], cols[5] - 0.12, cols[6], cols[7] + 0.12)
         self.plot_phi.data = (cols[0], cols[4])
         chips = " ".join(
             f"{n} {chip(STATE_NAMES[s], STATE_RGB[s])}"
             for n, s in zip(VARIABLE_NAMES, states, strict=True)
         )
-        self.set_html(self.plot_states, f'<div style="{_FONT}">states now: {chips}</div>')
+        lo, hi = window
+        self.set_html(
+            self.plot_now,
+            f'<div style="{_FONT}" id="alec-live-plot-window">states now: {chips}<br>'
+            f"steps {lo:,.0f}–{hi:,.0f} of this trial, {trace.width // PLOT_POINTS:,} "
+            "steps per point</div>",
+        )
+
+
+_PLOT_PADDING = (12, 24, 0, 0)
+"""uPlot padding (top, right, bottom, left): room above the top tick's label."""
+VARIABLE_COLOURS = ("#2e7d32", "#1565c0", "#8e24aa")
+TRACE_COLUMNS = 8
+"""step, energy, welfare, activity, φ, and the three states."""
+
+
+def _scales(x: tuple[float, float], y: tuple[float, float] | None) -> dict[str, up.Scale]:
+    """A fixed step axis (viser pins an x range given as a tuple, so streaming data never
+    moves it; its automatic x range drifts away from the data as the window slides)."""
+    scales = {"x": up.Scale(time=False, range=x)}
+    if y is not None:
+        scales["y"] = up.Scale(range=y)
+    return scales
+
+
+def plot_window(speed: float) -> int:
+    """Steps one window of the Plots tab spans at `speed` steps/s."""
+    if speed == float("inf"):
+        return PLOT_FAST_WINDOW
+    steps = int(speed * PLOT_SECONDS) // PLOT_POINTS * PLOT_POINTS
+    return max(PLOT_MIN_WINDOW, steps)
+
+
+class PlotTrace:
+    """What the Plots tab shows: at most one row per `width / PLOT_POINTS` steps (the latest
+    values in that bin) over a window [start, start + width) of the trial's steps. When the
+    replay passes the right edge, the window moves on, keeping its last PLOT_KEEP share."""
+
+    def __init__(self, width: int, t: int, steps: int) -> None:
+        self.width = max(PLOT_POINTS, width // PLOT_POINTS * PLOT_POINTS)
+        self.bin = self.width // PLOT_POINTS
+        self.steps = steps
+        """The trial's length: the axis never runs past its end."""
+        self.start = t // self.bin * self.bin
+        self._rows = np.zeros((PLOT_POINTS + 1, TRACE_COLUMNS))
+        self._n = 0
+
+    @property
+    def window(self) -> tuple[float, float]:
+        """The step axis: [start, start + width], cut at the trial's end."""
+        end = min(self.start + self.width, max(self.steps, self.start + 1))
+        return float(self.start), float(end)
+
+    def add(self, t: int, values: Sequence[float], phi: float, states: Sequence[int]) -> None:
+        """Record the state after `t` steps (a row replaces the last one in the same bin)."""
+        if t >= self.start + self.width:
+            self._move_on(t)
+        row = (t, *values, phi, *states)
+        if self._n and int(self._rows[self._n - 1, 0]) // self.bin == t // self.bin:
+            self._rows[self._n - 1] = row
+        elif self._n < len(self._rows):
+            self._rows[self._n] = row
+            self._n += 1
+
+    def _move_on(self, t: int) -> None:
+        keep = int(self.width * PLOT_KEEP) // self.bin * self.bin
+        self.start = max(t // self.bin * self.bin - keep, 0)
+        kept = self._rows[: self._n][self._rows[: self._n, 0] >= self.start]
+        self._n = len(kept)
+        self._rows[: self._n] = kept
+
+    def rows(self) -> np.ndarray:
+        """(k, TRACE_COLUMNS) rows in step order: step, energy, welfare, activity, φ, states."""
+        return self._rows[: self._n]

@@ -23,10 +23,11 @@ import sys
 import threading
 import time
 from dataclasses import dataclass
+from urllib.parse import parse_qsl, urlsplit
 
 import viser
 
-from live.session import ClientSession
+from live.session import ClientSession, Selection
 from live.source import CheckpointSource, HttpSource
 
 log = logging.getLogger(__name__)
@@ -93,8 +94,18 @@ class LiveServer:
     def url(self) -> str:
         return f"http://{HOST}:{self.port}/"
 
+    def _handshake_query(self, client_id: int) -> dict[str, str]:
+        """The query of the URL the client's websocket asked for (`?experiment=16&trial=5`,
+        added by the backend's proxy). viser 1.1 has no public accessor: its websocket server
+        keeps each live connection (a `websockets` ServerConnection with the request)."""
+        ws_server = getattr(self.server, "_websock_server", None)
+        conn = getattr(ws_server, "_live_connections", {}).get(client_id)
+        path = getattr(getattr(conn, "request", None), "path", "") or ""
+        return dict(parse_qsl(urlsplit(path).query))
+
     def _connect(self, client: viser.ClientHandle) -> None:
-        session = ClientSession(client, self.source)
+        selection = Selection.from_query(self._handshake_query(client.client_id))
+        session = ClientSession(client, self.source, selection)
         with self._lock:
             self.sessions[client.client_id] = session
 

@@ -11,6 +11,8 @@ import logging
 import math
 import threading
 import time
+from collections.abc import Mapping
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -19,12 +21,13 @@ import viser
 from lab.spec import ExperimentSpec
 from live.panels import (
     DEFAULT_SPEED,
-    PLOT_POINTS,
     SPEEDS,
     Panels,
+    PlotTrace,
     behaviour_html,
     events_html,
     homeostasis_html,
+    plot_window,
     rules_html,
     set_value,
     status_html,
@@ -51,6 +54,41 @@ RULES_EVERY = 10
 """Frames between rule-table updates."""
 
 
+@dataclass(frozen=True)
+class Selection:
+    """What the page's address asked for (`?experiment=16&trial=5&period=3`, or `&step=S`);
+    None: not asked, the defaults apply."""
+
+    experiment: int | None = None
+    trial: int | None = None
+    period: int | None = None
+    """Start at the first step of this period (0-based, as the API numbers periods)."""
+    step: int | None = None
+    """Start at this step (wins over `period`)."""
+
+    @classmethod
+    def from_query(cls, query: Mapping[str, str]) -> Selection:
+        """Whole numbers ≥ 0 are taken; anything else is ignored (the proxy refuses it)."""
+
+        def whole(name: str) -> int | None:
+            raw = query.get(name, "")
+            return int(raw) if raw.isdigit() else None
+
+        return cls(whole("experiment"), whole("trial"), whole("period"), whole("step"))
+
+    def start_step(self, exp: ExperimentSpec) -> int | None:
+        """The step asked for, or None."""
+        if self.step is not None:
+            return self.step
+        return None if self.period is None else self.period * exp.period
+
+
+def start_checkpoint(periods: list[int], step: int, period_len: int) -> int:
+    """The newest stored checkpoint from which `step` is still ahead (−1: step 0)."""
+    before = [p for p in periods if (p + 1) * period_len <= step]
+    return before[-1] if before else -1
+
+
 def default_start(periods: list[int], n_periods: int) -> int:
     """Where a fresh session starts: the newest checkpoint that still has steps after it, else
     step 0 (−1)."""
@@ -61,9 +99,17 @@ def default_start(periods: list[int], n_periods: int) -> int:
 class ClientSession:
     """The live view of one browser tab."""
 
-    def __init__(self, client: viser.ClientHandle, source: CheckpointSource) -> None:
+    def __init__(
+        self,
+        client: viser.ClientHandle,
+        source: CheckpointSource,
+        selection: Selection | None = None,
+    ) -> None:
         self.client = client
         self.source = source
+        self.selection = selection or Selection()
+        self.seek_to: int | None = None
+        """A step the replay is fast-forwarding to (from the checkpoint before it)."""
         self.panels = Panels(client.gui)
         self._lock = threading.Lock()
         self._pending: dict[str, Any] = {}
@@ -84,8 +130,7 @@ class ClientSession:
         self.note = ""
         self.error = ""
         self._carry = 0.0
-        self._plot = np.zeros((PLOT_POINTS, 5))
-        self._plot_n = 0
+        self.trace = PlotTrace(plot_window(self.speed), 0, 1)
         self._frame = 0
         self._last_t = -1
         self._last_events = -1
@@ -163,7 +208,9 @@ class ClientSession:
                 elif now - last_checkpoints >= CHECKPOINTS_POLL_S and self.exp_id is not None:
                     last_checkpoints = now
                     self._guard(self._refresh_checkpoints)
-                if self.replay is not None and self.playing and not self.replay.done:
+                if self.seek_to is not None:
+                    self._seek()
+                elif self.replay is not None and self.playing and not self.replay.done:
                     self._step(dt)
                 if self.replay is not None:
                     self._render()
@@ -188,6 +235,27 @@ class ClientSession:
             self.error = str(e)
         except ValueError as e:  # e.g. a checkpoint of another spec
             self.error = f"cannot replay: {e}"
+
+    def _seek(self) -> None:
+        """Fast-forward toward `seek_to` for one frame's simulation budget."""
+        r = self.replay
+        if r is None or self.seek_to is None:
+            self.seek_to = None
+            return
+        deadline = time.perf_counter() + MAX_SPEED_BUDGET / FPS
+        while r.t < self.seek_to and time.perf_counter() < deadline:
+            r.advance(min(100, self.seek_to - r.t))
+        if r.t >= self.seek_to or r.done:
+            self.seek_to = None
+            self.note = ""
+            self._new_trace()
+        else:
+            self.note = f"seeking to step {self.seek_to:,} ({r.t:,} reached)"
+
+    def _new_trace(self) -> None:
+        t = self.replay.t if self.replay is not None else 0
+        steps = self.exp.steps if self.exp is not None else 1
+        self.trace = PlotTrace(plot_window(self.speed), t, steps)
 
     def _step(self, dt: float) -> None:
         assert self.replay is not None
@@ -228,13 +296,17 @@ class ClientSession:
         if "speed" in pending:
             self.speed = SPEEDS.get(pending.pop("speed"), self.speed)
             self._carry = 0.0
+            self._new_trace()
 
     def _id_of(self, label: str) -> int | None:
         return next((e.id for e in self.experiments if e.label == label), None)
 
     def _open(self) -> None:
-        """First load: the newest running experiment (followed), else the newest one."""
+        """First load: what the address asked for, else the newest running experiment
+        (followed), else the newest one."""
         self.experiments = self.source.experiments()
+        if self.selection.experiment is not None and self._open_selection():
+            return
         running = [e for e in self.experiments if e.status == "running"]
         pick = running[0] if running else (self.experiments[0] if self.experiments else None)
         self.panels.set_experiments(
@@ -244,6 +316,41 @@ class ClientSession:
             self.note = "no experiments yet: submit one, then press Refresh"
             return
         self._select_experiment(pick.id, follow=bool(running))
+
+    def _open_selection(self) -> bool:
+        """Open the experiment, trial and start the address asked for; False (with the reason
+        shown) when the experiment does not exist."""
+        sel = self.selection
+        assert sel.experiment is not None
+        try:
+            exp = self.source.experiment(sel.experiment)
+        except SourceError as e:
+            self.error = f"experiment {sel.experiment} cannot be opened ({e}); showing the newest"
+            return False
+        if all(e.id != sel.experiment for e in self.experiments):  # older than the list
+            info = ExperimentInfo(sel.experiment, f"experiment {sel.experiment}", None, "?", 1)
+            self.experiments.append(info)
+        label = next(e.label for e in self.experiments if e.id == sel.experiment)
+        self.panels.set_experiments([e.label for e in self.experiments], label)
+        trial, problem = sel.trial or 0, ""
+        if trial >= exp.trials:
+            problem = f"trial {trial} does not exist (trials 0–{exp.trials - 1}); showing 0"
+            trial = 0
+        self.trial = trial
+        self._select_experiment(sel.experiment)
+        start = sel.start_step(exp)
+        if start is not None and start >= exp.steps:
+            problem = (
+                f"step {start:,} is past the trial's end ({exp.steps:,} steps, periods "
+                f"0–{exp.n_periods - 1})"
+            )
+        elif start is not None:
+            self._load(start_checkpoint(self.starts[1:], start, exp.period))
+            assert self.replay is not None
+            if start > self.replay.t:
+                self.seek_to = start
+        self.error = problem
+        return True
 
     def _refresh_lists(self) -> None:
         self.experiments = self.source.experiments()
@@ -324,7 +431,8 @@ class ClientSession:
         self.replay = Replay(self.exp, self.trial, blob)
         self.loaded = period
         self.error = ""
-        self._plot_n = 0
+        self.seek_to = None
+        self._new_trace()
         self._carry = 0.0
         self._last_t = self._last_events = -1
         if period in self.starts:
@@ -366,17 +474,11 @@ class ClientSession:
             )
             p.set_html(p.behaviour, behaviour_html(snap, r.triggers))
             p.set_html(p.homeostasis, homeostasis_html(snap))
-            if r.t != self._last_t:
+            if r.t != self._last_t and self.seek_to is None:
                 self._last_t = r.t
-                row = (r.t, *snap.values, snap.phi)
-                if self._plot_n < PLOT_POINTS:
-                    self._plot[self._plot_n] = row
-                    self._plot_n += 1
-                else:
-                    self._plot = np.roll(self._plot, -1, axis=0)
-                    self._plot[-1] = row
+                self.trace.add(r.t, snap.values, snap.phi, snap.states)
             if force or self._frame % PLOT_EVERY == 0:
-                p.set_plots(self._plot[: self._plot_n], snap.states)
+                p.set_plots(self.trace, snap.states)
             if force or self._frame % RULES_EVERY == 0:
                 p.set_html(p.rules, rules_html(r.rules(), snap.inputs))
             if r.triggers != self._last_events:
