@@ -249,6 +249,8 @@ class ClientSession:
             self.seek_to = None
             self.note = ""
             self._new_trace()
+            origin = (self.loaded + 1) * r.exp.period
+            self._label_start(f"fast-forwarded from step {origin:,}")
         else:
             self.note = f"seeking to step {self.seek_to:,} ({r.t:,} reached)"
 
@@ -437,16 +439,21 @@ class ClientSession:
         self._last_t = self._last_events = -1
         if period in self.starts:
             set_value(self.panels.start, self.starts.index(period))
-        at = self.replay.t
-        where = "step 0" if period < 0 else f"the checkpoint of period {period}"
-        self.panels.start_label.content = (
-            f"Replaying trial {self.trial} from {where} (step {at:,}). Slider: 0 = step 0, "
-            f"k = the k-th of {len(self.starts) - 1} stored checkpoints."
-        )
+        self._label_start("the trial's start" if period < 0 else "a stored checkpoint")
         self.note = "following the newest checkpoint" if self.follow else ""
         self._render(force=True)
 
     # --- drawing -------------------------------------------------------------------------------
+
+    def _label_start(self, how: str) -> None:
+        """Say where the replay started, in steps and periods (#alec-live-start)."""
+        assert self.replay is not None and self.exp is not None
+        at = self.replay.t
+        self.panels.start_label.content = (
+            f'<span id="alec-live-start">Replaying trial {self.trial} from step {at:,} '
+            f"(period {min(at, self.exp.steps - 1) // self.exp.period}, {how}).</span> "
+            f"Slider: 0 = step 0, k = the k-th of {len(self.starts) - 1} stored checkpoints."
+        )
 
     def _render(self, force: bool = False) -> None:
         r, arena, p = self.replay, self.arena, self.panels

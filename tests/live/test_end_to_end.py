@@ -4,13 +4,17 @@ ALEC II experiment run by a real worker, and the live view behind `/live/`.
 
 - a replay of each period from the checkpoint before it reproduces the stored indicators of
   that period bit for bit (the live session's own replay engine, fed through the REST API);
-- headless Chromium opens `/live/`, sees the robot's pose change and the rule panel list rules.
+- headless Chromium opens `/live/`, sees the robot's pose change and the rule panel list rules;
+- it follows the experiment page's "Live view ↗" link of trial 1 of an older experiment and
+  reads what the live view shows: that experiment and trial, the step counter, the Plots tab's
+  drawn series on a step axis that covers the replayed steps; `period=` and `step=` start there.
 """
 
 from __future__ import annotations
 
 import json
 import os
+import re
 import shutil
 import subprocess
 import sys
@@ -35,6 +39,9 @@ PLAYWRIGHT = ROOT / "frontend" / "node_modules" / "playwright-core"
 EXPERIMENT = {"preset": "alec-ii", "trials": 1, "steps": 8000, "period": 4000, "seed": 11}
 """Two periods: the live view opens at the checkpoint of period 0, 4,000 steps from the end
 (13 s at its default 10× speed)."""
+WATCHED = {"preset": "alec-ii", "trials": 2, "steps": 8000, "period": 2000, "seed": 5}
+"""An older experiment with two trials, submitted first: the one the link test opens."""
+SCREENSHOTS = ROOT / "artifacts" / "screenshots"
 
 
 def _wired() -> bool:
@@ -51,6 +58,8 @@ class Service:
     token: str
     experiment: int
     log: Path
+    watched: int
+    """WATCHED's id (older than `experiment`, so not what the live view opens by default)."""
 
 
 def _wait(what: str, check: object, timeout: float, log: Path) -> None:
@@ -97,23 +106,11 @@ def service(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Service]:
             check=True,
         )
         token = made.stdout.strip().splitlines()[-1]
-        r = httpx.post(
-            f"{base}/api/experiments",
-            json=EXPERIMENT,
-            headers={"Authorization": f"Bearer {token}"},
-            timeout=30,
-        )
-        assert r.status_code == 201, r.text
-        exp_id = int(r.json()["id"])
-
-        def completed() -> bool:
-            status = httpx.get(f"{base}/api/experiments/{exp_id}").json()["status"]
-            assert status not in ("failed", "cancelled"), status
-            return bool(status == "completed")
-
-        _wait("the experiment", completed, 120, log)
+        watched, exp_id = (_submit(base, token, spec) for spec in (WATCHED, EXPERIMENT))
+        for i in (watched, exp_id):
+            _wait("the experiments", lambda i=i: _completed(base, i), 180, log)
         _wait("the live view", lambda: httpx.get(f"{base}/live/").status_code == 200, 90, log)
-        yield Service(base, token, exp_id, log)
+        yield Service(base, token, exp_id, log, watched)
     finally:
         proc.terminate()
         try:
@@ -121,6 +118,23 @@ def service(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Service]:
         except subprocess.TimeoutExpired:
             proc.kill()
             proc.wait()
+
+
+def _submit(base: str, token: str, spec: dict[str, object]) -> int:
+    r = httpx.post(
+        f"{base}/api/experiments",
+        json=spec,
+        headers={"Authorization": f"Bearer {token}"},
+        timeout=30,
+    )
+    assert r.status_code == 201, r.text
+    return int(r.json()["id"])
+
+
+def _completed(base: str, exp_id: int) -> bool:
+    status = httpx.get(f"{base}/api/experiments/{exp_id}").json()["status"]
+    assert status not in ("failed", "cancelled"), status
+    return bool(status == "completed")
 
 
 def test_replaying_a_period_reproduces_its_stored_indicators(service: Service) -> None:
@@ -177,3 +191,83 @@ def test_a_browser_watches_the_robot_move_and_sees_the_rules(
     if os.environ.get("ALEC_LIVE_SCREENSHOT"):
         shutil.copy(shot, os.environ["ALEC_LIVE_SCREENSHOT"])
         shutil.copy(tmp_path / "live-rules.png", os.environ["ALEC_LIVE_SCREENSHOT"] + ".rules.png")
+
+
+def _watch(service: Service, shot: Path, *args: str) -> dict[str, object]:
+    """What the live view shows (tests/live/follow_link.mjs), paused after a few seconds."""
+    _browser_ready()
+    proc = subprocess.run(
+        ["node", str(HERE / "follow_link.mjs"), service.base, *args, "--screenshot", str(shot)],
+        capture_output=True,
+        text=True,
+        timeout=200,
+    )
+    assert proc.returncode == 0, proc.stderr
+    seen: dict[str, object] = json.loads(proc.stdout.strip().splitlines()[-1])
+    assert "failure" not in seen and not seen["errors"], seen
+    return seen
+
+
+def _shown_step(seen: dict[str, object]) -> int:
+    m = re.match(
+        r"step ([\d,]+) / ([\d,]+) · period \d+ · (?:paused|trial finished)", str(seen["status"])
+    )
+    assert m, seen["status"]
+    return int(m.group(1).replace(",", ""))
+
+
+def _legend(plot: dict[str, object]) -> dict[str, float]:
+    """The plot's legend under the cursor ("step2,512", "energy0.273", …) as numbers."""
+    out = {}
+    for text in plot["legend"]:  # type: ignore[attr-defined]
+        m = re.match(r"(.*?)(-?[\d,]+(?:\.\d+)?)$", text)
+        assert m, plot["legend"]  # "--" means the cursor found no drawn point
+        out[m.group(1)] = float(m.group(2).replace(",", ""))
+    return out
+
+
+def _check_plots(seen: dict[str, object], step: int) -> None:
+    """Each plot drew its series, and the step under the cursor at the plot's left edge lies
+    in the window the tab names, at or before the step counter."""
+    m = re.search(r"steps ([\d,]+)–([\d,]+) of this trial", str(seen["window"]))
+    assert m, seen["window"]
+    lo, hi = (int(g.replace(",", "")) for g in m.groups())
+    assert 0 <= lo <= step <= hi, (lo, step, hi)
+    plots = seen["plots"]
+    assert isinstance(plots, dict) and len(plots) == 3, plots
+    for title, plot in plots.items():
+        assert lo <= _legend(plot)["step"] <= step, (title, lo, plot, step)
+        assert sum(plot["pixels"].values()) > 300, (title, plot)
+    homeo = plots["homeostatic variables"]
+    assert homeo["pixels"]["energy"] > 50, homeo  # energy changes in every trial
+    assert 0.0 <= _legend(homeo)["energy"] <= 1.0, homeo
+
+
+@pytest.mark.browser
+def test_following_the_experiment_pages_live_link_shows_that_trial(
+    service: Service, tmp_path: Path
+) -> None:
+    SCREENSHOTS.mkdir(parents=True, exist_ok=True)
+    shot = SCREENSHOTS / "live-followed-link.png"
+    seen = _watch(service, shot, "--experiment", str(service.watched), "--trial", "1")
+    assert seen["linkText"] == "Live view ↗"
+    assert str(seen["experiment"]).startswith(f"#{service.watched} "), seen["experiment"]
+    assert seen["trial"] == "1"
+    step = _shown_step(seen)
+    assert 0 < step <= int(WATCHED["steps"])  # type: ignore[call-overload]
+    _check_plots(seen, step)
+
+
+@pytest.mark.browser
+@pytest.mark.parametrize(("query", "first"), [("period=2", 4000), ("step=4500", 4500)])
+def test_the_live_view_starts_at_the_period_or_step_asked_for(
+    service: Service, tmp_path: Path, query: str, first: int
+) -> None:
+    shot = tmp_path / "live.png"
+    url = f"/live/?experiment={service.watched}&trial=1&{query}"
+    seen = _watch(service, shot, "--url", url, "--wait-ms", "1500")
+    assert str(seen["experiment"]).startswith(f"#{service.watched} ") and seen["trial"] == "1"
+    assert str(seen["start"]).startswith(f"Replaying trial 1 from step {first:,} "), seen
+    step = _shown_step(seen)
+    assert first <= step <= int(WATCHED["steps"]), (query, step)  # type: ignore[call-overload]
+    _check_plots(seen, step)
