@@ -6,16 +6,22 @@ the settings' host decides whether the app counts as on loopback.
 
 from __future__ import annotations
 
+import logging
 import socket
+import threading
+import time
 from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
 import pytest
+import uvicorn
 import viser
 from fastapi import FastAPI
 from fastapi.staticfiles import StaticFiles
 from fastapi.testclient import TestClient
 from starlette.websockets import WebSocketDisconnect
+from websockets.sync.client import connect as ws_connect
 
 from backend import live_proxy
 from backend.auth import hash_token, new_token
@@ -23,8 +29,10 @@ from backend.main import create_app
 from backend.services import Services
 from backend.settings import Settings
 from live.server import LiveHandle, start_in_thread
+from live.session import Selection
 
 from .conftest import ShortRun, free_port
+from .test_server import CAMERA
 
 PROTOCOL = f"viser-v{viser.__version__}"
 
@@ -142,3 +150,82 @@ def test_start_for_reads_the_api_where_this_machine_reaches_it(
     assert "ALEC_LIVE_TOKEN" in capsys.readouterr().err  # the API will want a token
     live_proxy.start_for(Settings(host="::1", port=8123, live_port=8124))
     assert started == [("http://127.0.0.1:8123", 8124)] * 3
+
+
+@contextmanager
+def _uvicorn(app: FastAPI) -> Iterator[int]:
+    """The app served by a real uvicorn on a free loopback port, in a thread (no log config of
+    its own: its records reach the root logger, where caplog sees them)."""
+    port = free_port()
+    server = uvicorn.Server(uvicorn.Config(app, host="127.0.0.1", port=port, log_config=None))
+    thread = threading.Thread(target=server.run, daemon=True)
+    thread.start()
+    deadline = time.monotonic() + 30
+    while not server.started:
+        assert time.monotonic() < deadline, "uvicorn did not start"
+        time.sleep(0.05)
+    try:
+        yield port
+    finally:
+        server.should_exit = True
+        thread.join(timeout=10)
+
+
+def test_closing_a_live_tab_logs_no_traceback(
+    tmp_path: Path, live: LiveHandle, caplog: pytest.LogCaptureFixture
+) -> None:
+    """A browser closing its socket is normal: no 'Exception in ASGI application', at most one
+    debug line per connection — whether the tab says goodbye (close frame) or just vanishes."""
+    client, _ = _app(tmp_path, "127.0.0.1", live.port)
+    caplog.set_level(logging.DEBUG)
+    with _uvicorn(client.app) as port:  # type: ignore[arg-type]
+        url = f"ws://127.0.0.1:{port}/live/experiment/1/trial/1"
+        for abrupt in (False, True):
+            ws = ws_connect(url, subprotocols=[PROTOCOL], max_size=None)  # type: ignore[list-item]
+            ws.send(CAMERA)
+            assert len(ws.recv(timeout=30)) > 0  # relayed from the live view
+            if abrupt:  # the tab vanished: no close frame, the TCP connection just ends
+                ws.socket.shutdown(socket.SHUT_RDWR)
+                ws.socket.close()
+            else:
+                ws.close()
+        time.sleep(2.0)  # let the proxy notice and tear its relays down
+    logged = [r for r in caplog.records if r.levelno >= logging.WARNING]
+    assert not logged, [r.getMessage() for r in logged]
+    assert not any("Exception in ASGI application" in r.getMessage() for r in caplog.records)
+    closed = [r for r in caplog.records if r.name == "alec.live_proxy"]
+    assert len(closed) == 2 and all(r.levelno == logging.DEBUG for r in closed), closed
+
+
+def test_the_address_chooses_what_the_live_view_opens(tmp_path: Path, live: LiveHandle) -> None:
+    client, _ = _app(tmp_path, "127.0.0.1", live.port)
+    r = client.get("/live/?experiment=1&trial=1&period=2", follow_redirects=False)
+    assert r.status_code == 307
+    assert r.headers["location"] == "/live/experiment/1/trial/1/period/2/"
+    r = client.get("/live/experiment/1/trial/1/period/2/")
+    assert r.status_code == 200 and "<html" in r.text.lower()
+    r = client.get("/live/?experiment=1&trial=five")
+    assert r.status_code == 422 and r.json()["detail"].startswith("trial: must be a whole number")
+    assert live.server is not None
+    before = set(live.server.sessions)
+    with client.websocket_connect(
+        "/live/experiment/1/trial/1/step/700", subprotocols=[PROTOCOL]
+    ) as ws:
+        ws.send_bytes(CAMERA)
+        deadline = time.monotonic() + 30
+        while not set(live.server.sessions) - before:
+            assert time.monotonic() < deadline, "no session"
+            time.sleep(0.05)
+        [new] = set(live.server.sessions) - before
+        session = live.server.sessions[new]
+        assert session.selection == Selection(experiment=1, trial=1, step=700)
+        # from the checkpoint before step 700 (period 0 ends at 500), fast-forwarded to it
+        while not (
+            session.loaded == 0
+            and session.seek_to is None
+            and session.replay is not None
+            and session.replay.t >= 700
+        ):
+            assert time.monotonic() < deadline, "did not start from period 0's checkpoint"
+            time.sleep(0.05)
+        assert session.trial == 1 and session.error == ""
