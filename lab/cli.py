@@ -20,7 +20,7 @@ from rich.table import Table
 
 from agent.presets import PRESETS, get_preset
 from agent.spec import ControllerSpec
-from lab import cli_import, cli_reproduce, cli_stats
+from lab import cli_import, cli_reproduce, cli_stats, cli_verify
 from lab.cli_errors import fail, validation_message
 from lab.results import document, run_experiment
 from lab.runner import pack_arrays, unpack_arrays
@@ -289,6 +289,7 @@ def bench(
 cli_stats.register(app)
 cli_import.register(app)
 cli_reproduce.register(app)
+cli_verify.register(app)
 
 
 def _register_optional() -> None:
