@@ -10,7 +10,10 @@ thread is what keeps SQLite safe and the store consistent:
 2. persist  — one transaction per batch event (results + checkpoints + progress);
 3. recover  — a failed batch is retried from its last checkpoints (bounded attempts); on start,
    experiments left running by a previous server are resumed the same way;
-4. cancel   — a cancelled experiment's batches are told to stop and their later events dropped.
+4. cancel   — a cancelled experiment's batches are told to stop and their later events dropped;
+5. verify   — an imported trial someone wants to watch is re-simulated (at low priority: only
+   when no experiment's batch is waiting) to rebuild its checkpoints; every period is compared
+   with the imported indicators and the trial marked verified or mismatch.
 """
 
 from __future__ import annotations
@@ -43,6 +46,7 @@ from backend.settings import Settings
 from backend.store import TERMINAL, ExperimentRecord, PeriodRow, Progress, Store
 from backend.versions import code_version
 from lab.spec import ExperimentSpec
+from lab.verify import Mismatch, compare_period
 
 log = logging.getLogger("alec.dispatcher")
 
@@ -65,6 +69,34 @@ class ActiveJob:
 
 
 @dataclass
+class Resimulation:
+    """An imported trial being re-simulated to rebuild its checkpoints and verify it."""
+
+    experiment_id: int
+    trial: int
+    periods_total: int
+    imported: dict[int, dict[str, float]]
+    """The stored (imported) indicators, period -> indicator -> value."""
+    job_id: int | None = None
+    """None: waiting for a free worker."""
+    periods_done: int = 0
+    started: float = 0.0
+    mismatch: Mismatch | None = None
+
+    @property
+    def eta_seconds(self) -> float | None:
+        if self.job_id is None or self.periods_done == 0:
+            return None
+        elapsed = time.monotonic() - self.started
+        return elapsed / self.periods_done * (self.periods_total - self.periods_done)
+
+
+def describe_mismatch(m: Mismatch) -> str:
+    """The detail stored with a mismatch: the first differing period and indicator."""
+    return m.describe().split(", ", 1)[1]
+
+
+@dataclass
 class _Rate:
     t0: float
     periods0: int
@@ -81,6 +113,11 @@ class _Command:
 
 
 _STOP = object()
+
+
+def is_imported(rec: ExperimentRecord) -> bool:
+    """A completed experiment that never started here: loaded from a results file."""
+    return rec.status == "completed" and rec.started_at is None
 
 
 def progress_payload(
@@ -139,6 +176,8 @@ class Dispatcher:
         self._specs: dict[int, ExperimentSpec] = {}
         self._rates: dict[int, _Rate] = {}
         self._touched: dict[int, Any] = {}
+        self._resims: dict[tuple[int, int], Resimulation] = {}
+        """Re-simulations waiting or running, by (experiment, trial)."""
         self._maybe_queued = True
         self._thread: threading.Thread | None = None
         self._ready = threading.Event()
@@ -193,6 +232,15 @@ class Dispatcher:
 
     def delete(self, experiment_id: int) -> bool:
         return self.call(self._delete, experiment_id)
+
+    def resimulate(self, experiment_id: int, trial: int) -> bool:
+        """Queue the re-simulation of an imported trial that has no checkpoint and was never
+        verified; True when it was queued now or is already under way."""
+        return bool(self.call(self._resimulate, experiment_id, trial))
+
+    def resimulation(self, experiment_id: int, trial: int) -> Resimulation | None:
+        """The re-simulation of this trial waiting or running now, if any (read-only)."""
+        return self._resims.get((experiment_id, trial))
 
     def touch_token(self, token_id: int) -> None:
         """Record a token's last use (coalesced, written with the next loop turn)."""
@@ -282,6 +330,7 @@ class Dispatcher:
             return
         while self.executor.free_slots() > 0:
             if not self._pending and not self._promote():
+                self._submit_resimulation()  # low priority: only when no batch waits
                 return
             batch = self._pending.popleft()
             self._submit(batch)
@@ -333,7 +382,10 @@ class Dispatcher:
     # 2. persist --------------------------------------------------------------------------------
 
     def _on_message(self, msg: Message) -> None:
-        if isinstance(msg, JobEvent):
+        resim = self._resim_of(getattr(msg, "job_id", -1))
+        if resim is not None:
+            self._on_resimulation(resim, msg)
+        elif isinstance(msg, JobEvent):
             self._on_event(msg)
         elif isinstance(msg, JobFailed):
             self._on_failed(msg)
@@ -506,6 +558,89 @@ class Dispatcher:
         rec = insert()
         self._publish_record(rec, kind="created")
         return rec, True
+
+    # 5. verify --------------------------------------------------------------------------------
+
+    def _resimulate(self, experiment_id: int, trial: int) -> bool:
+        if (experiment_id, trial) in self._resims:
+            return True
+        rec = self.store.get_experiment(experiment_id)
+        row = self.store.trial(experiment_id, trial)
+        if rec is None or row is None or not is_imported(rec):
+            return False
+        if row.verification is not None or self.store.checkpoint_periods(experiment_id, trial):
+            return False  # verified, mismatch or interrupted before: its result stands
+        spec = self._spec(rec)
+        imported = dict(self.store.trial_periods(experiment_id, trial))
+        self._resims[experiment_id, trial] = Resimulation(
+            experiment_id, trial, spec.n_periods, imported
+        )
+        self.store.record_resimulation(
+            experiment_id, trial, {}, "resimulating", None, self.settings.keep_checkpoint_every
+        )
+        self._publish_trial(experiment_id, trial, "resimulating")
+        return True
+
+    def _submit_resimulation(self) -> None:
+        waiting = next((r for r in self._resims.values() if r.job_id is None), None)
+        if waiting is None or self.executor.free_slots() <= 0:
+            return
+        rec = self.store.get_experiment(waiting.experiment_id)
+        if rec is None:
+            self._resims.pop((waiting.experiment_id, waiting.trial), None)
+            return
+        waiting.job_id, waiting.started = next_job_id(), time.monotonic()
+        self.executor.submit(
+            JobSpec(
+                job_id=waiting.job_id,
+                spec_json=rec.spec_json,
+                indices=(waiting.trial,),
+                resume=None,
+                checkpoint_every=self.settings.checkpoint_every,
+            )
+        )
+
+    def _resim_of(self, job_id: int) -> Resimulation | None:
+        return next((r for r in self._resims.values() if r.job_id == job_id), None)
+
+    def _on_resimulation(self, resim: Resimulation, msg: Message) -> None:
+        key = (resim.experiment_id, resim.trial)
+        if isinstance(msg, JobFailed | JobFinished):
+            if isinstance(msg, JobFailed) or resim.periods_done < resim.periods_total:
+                log.warning("re-simulation of %s stopped early: %s", key, msg)
+                self.store.record_resimulation(*key, {}, None, None, 1)  # may be asked again
+                self._publish_trial(*key, None)
+            self._resims.pop(key, None)
+            return
+        assert isinstance(msg, JobEvent)
+        ev = msg.event
+        for r in ev.records:
+            if resim.mismatch is None:
+                had = resim.imported.get(int(r.period))
+                resim.mismatch = compare_period(resim.trial, int(r.period), had, r.values)
+        resim.periods_done = int(ev.period) + 1
+        status = "mismatch" if resim.mismatch else "verified" if ev.done else "resimulating"
+        detail = describe_mismatch(resim.mismatch) if resim.mismatch else None
+        checkpoints = {int(t): (int(ev.period), bytes(b)) for t, b in ev.checkpoints.items()}
+        self.store.record_resimulation(
+            *key, checkpoints, status, detail, self.settings.keep_checkpoint_every
+        )
+        if ev.done:
+            self._resims.pop(key, None)
+        self._publish_trial(*key, status)
+
+    def _publish_trial(self, experiment_id: int, trial: int, verification: str | None) -> None:
+        resim = self._resims.get((experiment_id, trial))
+        self.broker.publish(
+            {
+                "type": "trial",
+                "id": experiment_id,
+                "trial": trial,
+                "verification": verification,
+                "periods_done": resim.periods_done if resim else None,
+                "periods_total": resim.periods_total if resim else None,
+            }
+        )
 
     # helpers -----------------------------------------------------------------------------------
 

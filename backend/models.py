@@ -90,6 +90,10 @@ class Trial(Base):
     error: Mapped[str | None] = mapped_column(Text)
     last_period: Mapped[int] = mapped_column(Integer, default=-1)
     """The last period whose results are stored (-1: none yet)."""
+    verification: Mapped[str | None] = mapped_column(String(16))
+    """An imported trial re-simulated here: resimulating, verified or mismatch (None: never)."""
+    verification_detail: Mapped[str | None] = mapped_column(Text)
+    """A mismatch's first differing period and indicator, in words."""
 
 
 class PeriodResult(Base):

@@ -19,6 +19,7 @@ from sim.spec import WorldSpec
 
 Status = Literal["queued", "running", "completed", "failed", "cancelled"]
 TrialStatus = Literal["queued", "running", "completed", "failed", "cancelled"]
+Verification = Literal["resimulating", "verified", "mismatch"]
 
 
 def _config(example: dict[str, Any]) -> ConfigDict:
@@ -236,6 +237,31 @@ class TrialPublic(BaseModel):
     """The last error of a failed run."""
     periods_done: int
     """Periods stored."""
+    verification: Verification | None = None
+    """An imported trial re-simulated here to rebuild its checkpoints: `resimulating`, then
+    `verified` (every period's indicators equal the imported ones bit for bit) or `mismatch`
+    (see `verification_detail`). None: never re-simulated (or not imported)."""
+    verification_detail: str | None = None
+    """A mismatch's first differing period and indicator, e.g. `period 5, energy: the file has
+    0.61, re-simulated 0.62`."""
+    resimulation: ResimulationPublic | None = None
+    """Progress of the re-simulation under way (None when none is)."""
+
+
+class ResimulationPublic(BaseModel):
+    """The re-simulation of one imported trial, under way."""
+
+    model_config = _config(
+        {"periods_done": 12, "periods_total": 60, "steps_done": 600000, "eta_seconds": 95.0}
+    )
+
+    periods_done: int
+    """Periods re-simulated so far (0 while waiting for a free worker)."""
+    periods_total: int
+    steps_done: int
+    """periods_done × the period length."""
+    eta_seconds: float | None
+    """Estimated seconds to the end (None until the first period is done)."""
 
 
 class TrialsPublic(BaseModel):

@@ -109,6 +109,9 @@ class TrialRecord:
     heartbeat: datetime | None
     error: str | None
     last_period: int
+    verification: str | None = None
+    """An imported trial re-simulated here: resimulating, verified or mismatch."""
+    verification_detail: str | None = None
 
     @classmethod
     def of(cls, row: Trial) -> TrialRecord:
@@ -121,6 +124,8 @@ class TrialRecord:
             heartbeat=row.heartbeat,
             error=row.error,
             last_period=row.last_period,
+            verification=row.verification,
+            verification_detail=row.verification_detail,
         )
 
 
@@ -347,34 +352,12 @@ class Store:
         Core statements with executemany: this is the dispatcher's hot path."""
         now = utcnow()
         done = list(done)
-        pr, cp, tr, ex = (_table(m) for m in (PeriodResult, Checkpoint, Trial, Experiment))
+        pr, tr, ex = (_table(m) for m in (PeriodResult, Trial, Experiment))
         with self._write_engine.begin() as conn:
             if rows:
                 conn.execute(self._insert_ignore(pr), _period_params(experiment_id, rows))
             if checkpoints:
-                conn.execute(
-                    self._insert_ignore(cp),
-                    [
-                        {
-                            "experiment_id": experiment_id,
-                            "trial_index": t,
-                            "period": p,
-                            "data": blob,
-                            "created_at": now,
-                        }
-                        for t, (p, blob) in checkpoints.items()
-                    ],
-                )
-                for period in {p for p, _ in checkpoints.values()}:
-                    trials = [t for t, (p, _) in checkpoints.items() if p == period]
-                    conn.execute(
-                        delete(cp).where(
-                            cp.c.experiment_id == experiment_id,
-                            cp.c.trial_index.in_(trials),
-                            cp.c.period < period,
-                            (cp.c.period + 1) % keep_checkpoint_every != 0,
-                        )
-                    )
+                self._store_checkpoints(conn, experiment_id, checkpoints, keep_checkpoint_every)
             last: dict[int, int] = {}
             for r in rows:
                 last[r.trial] = max(last.get(r.trial, -1), r.period)
@@ -424,6 +407,60 @@ class Store:
             trials_done=values["trials_done"],
             trials_total=int(trials_total),
         )
+
+    def _store_checkpoints(
+        self,
+        conn: Any,
+        experiment_id: int,
+        checkpoints: Mapping[int, tuple[int, bytes]],
+        keep_checkpoint_every: int,
+    ) -> None:
+        """Insert trial -> (period, blob), then prune older ones to every K-th period."""
+        cp, now = _table(Checkpoint), utcnow()
+        conn.execute(
+            self._insert_ignore(cp),
+            [
+                {
+                    "experiment_id": experiment_id,
+                    "trial_index": t,
+                    "period": p,
+                    "data": blob,
+                    "created_at": now,
+                }
+                for t, (p, blob) in checkpoints.items()
+            ],
+        )
+        for period in {p for p, _ in checkpoints.values()}:
+            trials = [t for t, (p, _) in checkpoints.items() if p == period]
+            conn.execute(
+                delete(cp).where(
+                    cp.c.experiment_id == experiment_id,
+                    cp.c.trial_index.in_(trials),
+                    cp.c.period < period,
+                    (cp.c.period + 1) % keep_checkpoint_every != 0,
+                )
+            )
+
+    def record_resimulation(
+        self,
+        experiment_id: int,
+        trial: int,
+        checkpoints: Mapping[int, tuple[int, bytes]],
+        verification: str | None,
+        detail: str | None,
+        keep_checkpoint_every: int,
+    ) -> None:
+        """One event of an imported trial's re-simulation: its checkpoints and where its
+        verification stands. Its period results (the imported ones) are never touched."""
+        tr = _table(Trial)
+        with self._write_engine.begin() as conn:
+            if checkpoints:
+                self._store_checkpoints(conn, experiment_id, checkpoints, keep_checkpoint_every)
+            conn.execute(
+                update(tr)
+                .where(tr.c.experiment_id == experiment_id, tr.c.index == trial)
+                .values(verification=verification, verification_detail=detail)
+            )
 
     def prepare_resume(self, experiment_id: int, indices: Sequence[int]) -> dict[int, int]:
         """Roll the unfinished trials `indices` back to their latest checkpoint: results past it

@@ -24,7 +24,7 @@ from backend.deps import (
     StreamExperimentDep,
     SubmitToken,
 )
-from backend.dispatcher import progress_payload
+from backend.dispatcher import Dispatcher, is_imported, progress_payload
 from backend.routes.common import R401, R403, R404, R409, R422, R503, dumps, json_response, public
 from backend.schemas import (
     CheckpointsPublic,
@@ -35,6 +35,7 @@ from backend.schemas import (
     PeriodPublic,
     PeriodsPublic,
     ProgressEvent,
+    ResimulationPublic,
     RulesPublic,
     Status,
     SummaryPublic,
@@ -42,7 +43,7 @@ from backend.schemas import (
     TrialsPublic,
 )
 from backend.services import code_version
-from backend.store import TERMINAL, ExperimentRecord, Store
+from backend.store import TERMINAL, ExperimentRecord, Store, TrialRecord
 from backend.validation import build_spec, results_document
 
 router = APIRouter(prefix="/api/experiments", tags=["experiments"])
@@ -290,22 +291,61 @@ def _summary_body(store: Store, exp: ExperimentRecord) -> bytes:
     return dumps(data)
 
 
-@router.get("/{experiment_id}/trials", response_model=TrialsPublic, responses={**R401, **R404})
-def list_trials(exp: ExperimentDep, store: StoreDep) -> TrialsPublic:
-    """Every trial: seed, status, attempts, heartbeat, periods done."""
-    data = [
-        TrialPublic(
-            index=t.index,
-            seed=t.seed,
-            status=t.status,
-            attempts=t.attempts,
-            heartbeat=t.heartbeat,
-            error=t.error,
-            periods_done=t.last_period + 1,
+def _trial_public(t: TrialRecord, exp: ExperimentRecord, dispatcher: Dispatcher) -> TrialPublic:
+    resim = dispatcher.resimulation(exp.id, t.index)
+    progress = None
+    if resim is not None:
+        progress = ResimulationPublic(
+            periods_done=resim.periods_done,
+            periods_total=resim.periods_total,
+            steps_done=resim.periods_done * exp.spec_json.get("period", 0),
+            eta_seconds=resim.eta_seconds,
         )
-        for t in store.trials(exp.id)
-    ]
+    return TrialPublic(
+        index=t.index,
+        seed=t.seed,
+        status=t.status,
+        attempts=t.attempts,
+        heartbeat=t.heartbeat,
+        error=t.error,
+        periods_done=t.last_period + 1,
+        verification=t.verification,
+        verification_detail=t.verification_detail,
+        resimulation=progress,
+    )
+
+
+@router.get("/{experiment_id}/trials", response_model=TrialsPublic, responses={**R401, **R404})
+def list_trials(exp: ExperimentDep, store: StoreDep, dispatcher: DispatcherDep) -> TrialsPublic:
+    """Every trial: seed, status, attempts, heartbeat, periods done, verification."""
+    data = [_trial_public(t, exp, dispatcher) for t in store.trials(exp.id)]
     return TrialsPublic(data=data, count=len(data))
+
+
+@router.post(
+    "/{experiment_id}/trials/{index}/resimulate",
+    response_model=TrialPublic,
+    responses={**R401, **R404},
+)
+def resimulate_trial(
+    exp: ExperimentDep,
+    store: StoreDep,
+    dispatcher: DispatcherDep,
+    index: TrialIndex,
+    response: Response,
+) -> TrialPublic:
+    """Rebuild an imported trial's checkpoints so that it can be watched and its rules read:
+    the trial is re-simulated on the executor at low priority (after any waiting batch) and
+    every period compared with the imported indicators (`verification`). Answers 202 while it
+    waits or runs (`resimulation` has the progress), 200 when there is nothing to do: not
+    imported, already checkpointed, or verified before. Needs read access only: it derives
+    what the stored spec and seed determine, and changes no result."""
+    _trial_or_404(store, exp, index)
+    if dispatcher.resimulate(exp.id, index):
+        response.status_code = status.HTTP_202_ACCEPTED
+    t = store.trial(exp.id, index)
+    assert t is not None
+    return _trial_public(t, exp, dispatcher)
 
 
 def _trial_or_404(store: Store, exp: ExperimentRecord, index: int) -> None:
@@ -347,6 +387,7 @@ def trial_checkpoints(exp: ExperimentDep, store: StoreDep, index: TrialIndex) ->
 def trial_rules(
     exp: ExperimentDep,
     store: StoreDep,
+    dispatcher: DispatcherDep,
     index: TrialIndex,
     period: Annotated[
         int | None,
@@ -359,6 +400,8 @@ def trial_rules(
     found = store.checkpoint_at_or_before(exp.id, index, asked)
     if found is None:
         where = "yet" if period is None else f"at or before period {period}"
+        if is_imported(exp) and dispatcher.resimulate(exp.id, index):
+            where += "; this imported trial is being re-simulated to rebuild its checkpoints"
         raise HTTPException(
             status.HTTP_404_NOT_FOUND,
             f"trial {index} of experiment {exp.id} has no checkpoint {where}",
