@@ -34,7 +34,7 @@ from live.panels import (
 )
 from live.replay import Replay
 from live.scene import ArenaScene
-from live.source import CheckpointSource, ExperimentInfo, SourceError
+from live.source import CheckpointSource, ExperimentInfo, Rebuild, SourceError
 
 log = logging.getLogger(__name__)
 
@@ -46,6 +46,8 @@ FOLLOW_POLL_S = 2.0
 """How often a following session asks for newer checkpoints."""
 CHECKPOINTS_POLL_S = 5.0
 """How often the trial's list of stored checkpoints (the slider) is refreshed."""
+REBUILD_POLL_S = 2.0
+"""How often a session waiting for an imported trial's rebuilt checkpoints asks for progress."""
 LIST_POLL_S = 30.0
 """How often the experiment list is refreshed (the Refresh button does it at once)."""
 PLOT_EVERY = 5
@@ -89,6 +91,25 @@ def start_checkpoint(periods: list[int], step: int, period_len: int) -> int:
     return before[-1] if before else -1
 
 
+def rebuild_note(r: Rebuild, period: int) -> str:
+    """The status line while the server rebuilds an imported trial's checkpoints."""
+    eta = "" if r.eta_seconds is None else f", about {math.ceil(r.eta_seconds):,} s left"
+    return (
+        f"rebuilding this imported trial's checkpoints: the server has re-simulated "
+        f"{r.steps_done or r.periods_done * period:,} steps ({r.periods_done} of "
+        f"{r.periods_total} periods{eta}); the replay jumps there when ready"
+    )
+
+
+def verdict_note(r: Rebuild) -> str:
+    """What the re-simulation found, once it is over."""
+    if r.verification == "mismatch":
+        return f"mismatch: the re-simulation differs from the imported results at {r.detail}"
+    if r.verification == "verified":
+        return "verified: the re-simulation equals the imported results"
+    return "re-simulating: the imported results are being compared as it goes"
+
+
 def default_start(periods: list[int], n_periods: int) -> int:
     """Where a fresh session starts: the newest checkpoint that still has steps after it, else
     step 0 (−1)."""
@@ -110,6 +131,10 @@ class ClientSession:
         self.selection = selection or Selection()
         self.seek_to: int | None = None
         """A step the replay is fast-forwarding to (from the checkpoint before it)."""
+        self.rebuild: Rebuild | None = None
+        """The server re-simulating this (imported) trial to rebuild its checkpoints."""
+        self.wanted: int | None = None
+        """The start step asked for, kept while the checkpoints are being rebuilt."""
         self.panels = Panels(client.gui)
         self._lock = threading.Lock()
         self._pending: dict[str, Any] = {}
@@ -194,7 +219,7 @@ class ClientSession:
             self._guard(self._open)
             last = time.perf_counter()
             next_frame = last
-            last_list = last_follow = last_checkpoints = last
+            last_list = last_follow = last_checkpoints = last_rebuild = last
             while not self._stop.is_set():
                 now = time.perf_counter()
                 dt, last = min(now - last, 0.25), now
@@ -202,6 +227,9 @@ class ClientSession:
                 if self.follow and now - last_follow >= FOLLOW_POLL_S:
                     last_follow = now
                     self._guard(self._follow_newest)
+                if self.rebuild is not None and now - last_rebuild >= REBUILD_POLL_S:
+                    last_rebuild = now
+                    self._guard(self._poll_rebuild)
                 if now - last_list >= LIST_POLL_S:
                     last_list = now
                     self._guard(self._refresh_lists)
@@ -346,13 +374,41 @@ class ClientSession:
                 f"step {start:,} is past the trial's end ({exp.steps:,} steps, periods "
                 f"0–{exp.n_periods - 1})"
             )
+        elif start is not None and self.rebuild is not None:
+            self.wanted = start  # opened there once the rebuild has passed it
         elif start is not None:
-            self._load(start_checkpoint(self.starts[1:], start, exp.period))
-            assert self.replay is not None
-            if start > self.replay.t:
-                self.seek_to = start
+            self._open_at(start)
         self.error = problem
         return True
+
+    def _open_at(self, start: int | None) -> None:
+        """Replay from `start` (the checkpoint before it, then fast-forward), or from the
+        default start (None)."""
+        assert self.exp is not None
+        if start is None:
+            self._load(default_start(self.starts[1:], self.exp.n_periods))
+            return
+        self._load(start_checkpoint(self.starts[1:], start, self.exp.period))
+        assert self.replay is not None
+        if start > self.replay.t:
+            self.seek_to = start
+
+    def _poll_rebuild(self) -> None:
+        """Follow the server's rebuild; open the view once the checkpoint it needs exists."""
+        if self.exp is None or self.exp_id is None or self.rebuild is None:
+            return
+        r = self.source.rebuild(self.exp_id, self.trial)
+        period = self.exp.period
+        passed = self.wanted is not None and r.periods_done * period > self.wanted
+        if r.running and not passed:
+            self.rebuild = r
+            self.note = rebuild_note(r, period)
+            return
+        self.rebuild = None
+        self._set_starts(self.source.checkpoints(self.exp_id, self.trial))
+        self._open_at(self.wanted)
+        self.wanted = None
+        self.note = verdict_note(r)
 
     def _refresh_lists(self) -> None:
         self.experiments = self.source.experiments()
@@ -387,6 +443,10 @@ class ClientSession:
             return
         self.trial = min(max(int(trial), 0), self.exp.trials - 1)
         self._set_starts(self.source.checkpoints(self.exp_id, self.trial))
+        self.rebuild, self.wanted = None, None
+        if len(self.starts) == 1:  # no checkpoint: maybe an imported trial the server rebuilds
+            rebuild = self.source.rebuild(self.exp_id, self.trial)
+            self.rebuild = rebuild if rebuild.running else None
         if follow is not None:
             self._set_follow(follow)
         if self.follow:

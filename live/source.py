@@ -37,6 +37,25 @@ class ExperimentInfo:
         return f"#{self.id} {self.name} ({self.status})"
 
 
+@dataclass(frozen=True)
+class Rebuild:
+    """Where the server stands in rebuilding an imported trial's checkpoints (by re-simulating
+    it, comparing every period with the imported indicators)."""
+
+    verification: str | None
+    """resimulating, verified, mismatch; None: nothing to rebuild (not imported, or done)."""
+    detail: str | None = None
+    """A mismatch's first differing period and indicator."""
+    periods_done: int = 0
+    periods_total: int = 0
+    steps_done: int = 0
+    eta_seconds: float | None = None
+
+    @property
+    def running(self) -> bool:
+        return self.verification == "resimulating"
+
+
 class SourceError(RuntimeError):
     """The source could not answer (unreachable, refused, not found); the message says why."""
 
@@ -63,6 +82,11 @@ class CheckpointSource(Protocol):
 
     def periods(self, experiment_id: int, trial: int) -> dict[int, dict[str, float]]:
         """The stored indicators of the trial: period -> indicator -> value."""
+        ...
+
+    def rebuild(self, experiment_id: int, trial: int) -> Rebuild:
+        """Ask for a trial without checkpoints to be rebuilt (an imported trial, re-simulated
+        by the server); asking again reports progress."""
         ...
 
 
@@ -120,6 +144,25 @@ class HttpSource:
         body = self._get(f"/api/experiments/{experiment_id}/trials/{trial}/periods").json()
         return {int(row["period"]): dict(row["values"]) for row in body["data"]}
 
+    def rebuild(self, experiment_id: int, trial: int) -> Rebuild:
+        path = f"/api/experiments/{experiment_id}/trials/{trial}/resimulate"
+        try:
+            r = self._client.post(path)
+        except httpx.HTTPError as e:
+            raise SourceError(f"cannot reach the API at {self.base_url}: {e}") from e
+        if r.status_code not in (200, 202):
+            raise SourceError(f"POST {path}: {r.status_code} {r.text[:200]}")
+        body = r.json()
+        progress = body.get("resimulation") or {}
+        return Rebuild(
+            verification=body.get("verification"),
+            detail=body.get("verification_detail"),
+            periods_done=int(progress.get("periods_done", 0)),
+            periods_total=int(progress.get("periods_total", 0)),
+            steps_done=int(progress.get("steps_done", 0)),
+            eta_seconds=progress.get("eta_seconds"),
+        )
+
 
 def _info(e: Mapping[str, Any]) -> ExperimentInfo:
     spec = e.get("spec") or {}
@@ -169,6 +212,10 @@ class MemorySource:
     def periods(self, experiment_id: int, trial: int) -> dict[int, dict[str, float]]:
         self._check(experiment_id)
         return dict(self.indicators.get(trial, {}))
+
+    def rebuild(self, experiment_id: int, trial: int) -> Rebuild:
+        self._check(experiment_id)
+        return Rebuild(None)  # what is in memory is all there is
 
 
 def bundle_source(path: Path) -> MemorySource:

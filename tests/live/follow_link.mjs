@@ -68,9 +68,9 @@ try {
   await page
     .locator(".mantine-Notification-root", { hasText: "Software WebGL" })
     .locator("button").first().click({ timeout: 5000 }).catch(() => {});
-  // Let a seek finish and the plot fill a little.
+  // Let a rebuild of an imported trial's checkpoints and a seek finish, and the plot fill.
   await page.waitForFunction(
-    () => !document.querySelector("#alec-live-pose")?.parentElement?.textContent.includes("seeking"),
+    () => !/seeking|rebuilding/.test(document.querySelector("#alec-live-pose")?.parentElement?.textContent),
     null,
     { timeout: timeoutMs },
   );

@@ -7,7 +7,9 @@ ALEC II experiment run by a real worker, and the live view behind `/live/`.
 - headless Chromium opens `/live/`, sees the robot's pose change and the rule panel list rules;
 - it follows the experiment page's "Live view ↗" link of trial 1 of an older experiment and
   reads what the live view shows: that experiment and trial, the step counter, the Plots tab's
-  drawn series on a step axis that covers the replayed steps; `period=` and `step=` start there.
+  drawn series on a step axis that covers the replayed steps; `period=` and `step=` start there;
+- an imported trial (no checkpoints) opened at a period is rebuilt by the server, then replayed
+  from that period, and marked verified.
 """
 
 from __future__ import annotations
@@ -271,3 +273,44 @@ def test_the_live_view_starts_at_the_period_or_step_asked_for(
     step = _shown_step(seen)
     assert first <= step <= int(WATCHED["steps"]), (query, step)  # type: ignore[call-overload]
     _check_plots(seen, step)
+
+
+@pytest.fixture(scope="module")
+def imported(service: Service) -> int:
+    """A small results document (alec-ii, 2 trials × 3 periods) imported: no checkpoints."""
+    from agent.presets import get_preset
+    from lab.results import document, run_experiment
+    from lab.spec import ExperimentSpec
+
+    spec = ExperimentSpec(controller=get_preset("alec-ii"), trials=2, steps=6000, period=2000)
+    logs, _, sps = run_experiment(spec)
+    r = httpx.post(
+        f"{service.base}/api/experiments/import",
+        json=document(spec, logs, sps, "alec-ii"),
+        headers={"Authorization": f"Bearer {service.token}"},
+        timeout=60,
+    )
+    assert r.status_code == 201, r.text
+    return int(r.json()["id"])
+
+
+@pytest.mark.browser
+def test_an_imported_trial_is_rebuilt_then_replayed_from_the_period_asked_for(
+    service: Service, imported: int
+) -> None:
+    base = f"{service.base}/api/experiments/{imported}/trials"
+    assert httpx.get(f"{base}/1/checkpoints").json()["periods"] == []
+    SCREENSHOTS.mkdir(parents=True, exist_ok=True)
+    shot = SCREENSHOTS / "live-imported-rebuilt.png"
+    seen = _watch(service, shot, "--url", f"/live/?experiment={imported}&trial=1&period=1")
+    assert str(seen["experiment"]).startswith(f"#{imported} ") and seen["trial"] == "1"
+    assert str(seen["start"]).startswith("Replaying trial 1 from step 2,000 "), seen
+    assert re.search(r"(verified|re-simulating): the", str(seen["status"])), seen["status"]
+    step = _shown_step(seen)
+    assert 2000 <= step <= 6000
+    _check_plots(seen, step)
+    deadline = time.monotonic() + 60
+    while (t := httpx.get(base).json()["data"][1])["verification"] != "verified":
+        assert time.monotonic() < deadline and t["verification"] == "resimulating", t
+        time.sleep(0.5)
+    assert httpx.get(f"{base}/1/checkpoints").json()["periods"][-1] == 2
