@@ -2,6 +2,7 @@
 // Chromium and report what the live view shows, as one JSON line on stdout.
 //
 //   node tests/live/follow_link.mjs BASE --experiment ID --trial I [--url PATH] [--screenshot FILE]
+//   node tests/live/follow_link.mjs BASE --experiment ID --trials-table [--screenshot FILE]
 //
 // Without --url: opens BASE/#/experiments/ID, clicks the trial's "Live view ↗" (a new tab) and
 // reads that tab. With --url: opens BASE + PATH directly. Reports the Experiment and Trial
@@ -49,6 +50,19 @@ const context = await chromium.launchPersistentContext(userDataDir, {
 const result = { errors: [] };
 let page = context.pages()[0] ?? (await context.newPage());
 try {
+  if (args.includes("--trials-table")) {
+    // Only read the experiment page's trials table, as shown: headers and each row's cells.
+    await page.goto(`${base}/#/experiments/${experiment}`, { timeout: timeoutMs });
+    const table = page.locator('[data-testid="trials-table"]');
+    await table.locator("tbody tr").first().waitFor({ timeout: timeoutMs });
+    result.headers = (await table.locator("thead th").allInnerTexts()).map((s) => s.trim());
+    result.rows = [];
+    for (const row of await table.locator("tbody tr").all()) {
+      result.rows.push((await row.locator("td").allInnerTexts()).map((s) => s.trim()));
+    }
+    if (screenshot) await page.screenshot({ path: screenshot, fullPage: true });
+    throw null; // done: skip the live view
+  }
   if (path) {
     await page.goto(base + path, { timeout: timeoutMs });
   } else {
@@ -117,6 +131,12 @@ try {
   await page.mouse.move(0, 0);
   if (screenshot) await page.screenshot({ path: screenshot });
 } catch (e) {
+  if (e === null) {
+    process.stdout.write(JSON.stringify(result) + "\n");
+    await context.close();
+    rmSync(userDataDir, { recursive: true, force: true });
+    process.exit(0);
+  }
   result.failure = String(e);
   result.url = page.url();
   result.text = (await page.locator("body").textContent().catch(() => "")).slice(0, 600);

@@ -314,3 +314,15 @@ def test_an_imported_trial_is_rebuilt_then_replayed_from_the_period_asked_for(
         assert time.monotonic() < deadline and t["verification"] == "resimulating", t
         time.sleep(0.5)
     assert httpx.get(f"{base}/1/checkpoints").json()["periods"][-1] == 2
+    # the experiment page's trials table says so; trial 0 was not asked for, but the page's
+    # rule set card may be asking for its rules right now (which starts its re-simulation)
+    table = _watch(
+        service,
+        SCREENSHOTS / "experiment-imported-verified.png",
+        "--experiment",
+        str(imported),
+        "--trials-table",
+    )
+    column = table["headers"].index("Verified")  # type: ignore[attr-defined]
+    shown = [row[column] for row in table["rows"]]  # type: ignore[attr-defined]
+    assert shown[1] == "verified" and re.fullmatch(r"—|re-simulating.*|verified", shown[0]), shown

@@ -127,11 +127,36 @@ export interface paths {
         };
         /**
          * List Trials
-         * @description Every trial: seed, status, attempts, heartbeat, periods done.
+         * @description Every trial: seed, status, attempts, heartbeat, periods done, verification.
          */
         get: operations["list_trials_api_experiments__experiment_id__trials_get"];
         put?: never;
         post?: never;
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
+    "/api/experiments/{experiment_id}/trials/{index}/resimulate": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        get?: never;
+        put?: never;
+        /**
+         * Resimulate Trial
+         * @description Rebuild an imported trial's checkpoints so that it can be watched and its rules read:
+         *     the trial is re-simulated on the executor at low priority (after any waiting batch) and
+         *     every period compared with the imported indicators (`verification`). Answers 202 while it
+         *     waits or runs (`resimulation` has the progress), 200 when there is nothing to do: not
+         *     imported, already checkpointed, or verified before. Needs read access only: it derives
+         *     what the stored spec and seed determine, and changes no result.
+         */
+        post: operations["resimulate_trial_api_experiments__experiment_id__trials__index__resimulate_post"];
         delete?: never;
         options?: never;
         head?: never;
@@ -1947,6 +1972,35 @@ export interface components {
             y1: number;
         };
         /**
+         * ResimulationPublic
+         * @description The re-simulation of one imported trial, under way.
+         * @example {
+         *       "eta_seconds": 95,
+         *       "periods_done": 12,
+         *       "periods_total": 60,
+         *       "steps_done": 600000
+         *     }
+         */
+        ResimulationPublic: {
+            /**
+             * Periods Done
+             * @description Periods re-simulated so far (0 while waiting for a free worker).
+             */
+            periods_done: number;
+            /** Periods Total */
+            periods_total: number;
+            /**
+             * Steps Done
+             * @description periods_done × the period length.
+             */
+            steps_done: number;
+            /**
+             * Eta Seconds
+             * @description Estimated seconds to the end (None until the first period is done).
+             */
+            eta_seconds: number | null;
+        };
+        /**
          * RobotSpec
          * @description Khepera geometry and motor model (spec §2.2, `robot.h`).
          */
@@ -2205,6 +2259,21 @@ export interface components {
              * @description Periods stored.
              */
             periods_done: number;
+            /**
+             * Verification
+             * @description An imported trial re-simulated here to rebuild its checkpoints: `resimulating`, then
+             *     `verified` (every period's indicators equal the imported ones bit for bit) or `mismatch`
+             *     (see `verification_detail`). None: never re-simulated (or not imported).
+             */
+            verification?: ("resimulating" | "verified" | "mismatch") | null;
+            /**
+             * Verification Detail
+             * @description A mismatch's first differing period and indicator, e.g. `period 5, energy: the file has
+             *     0.61, re-simulated 0.62`.
+             */
+            verification_detail?: string | null;
+            /** @description Progress of the re-simulation under way (None when none is). */
+            resimulation?: components["schemas"]["ResimulationPublic"] | null;
         };
         /**
          * TrialsPublic
@@ -2848,6 +2917,58 @@ export interface operations {
                 };
                 content: {
                     "application/json": components["schemas"]["TrialsPublic"];
+                };
+            };
+            /** @description Missing or invalid API token. */
+            401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description Not found. */
+            404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description Validation Error */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["HTTPValidationError"];
+                };
+            };
+        };
+    };
+    resimulate_trial_api_experiments__experiment_id__trials__index__resimulate_post: {
+        parameters: {
+            query?: never;
+            header?: never;
+            path: {
+                /** @description Trial index (0-based). */
+                index: number;
+                /** @description Experiment id. */
+                experiment_id: number;
+            };
+            cookie?: never;
+        };
+        requestBody?: never;
+        responses: {
+            /** @description Successful Response */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["TrialPublic"];
                 };
             };
             /** @description Missing or invalid API token. */

@@ -12,6 +12,7 @@ import {
   type Experiment,
   type Rules,
   type Summary,
+  type Trial,
   type Trials,
 } from '../api';
 import { controllerColor } from '../colors';
@@ -56,9 +57,11 @@ export function summaryTable(exp: Experiment, summary: Summary): HTMLTableElemen
 function trialsTable(exp: Experiment, trials: Trials, onRules: ((i: number) => void) | null): HTMLTableElement {
   const total = exp.spec.steps / exp.spec.period;
   const errors = trials.data.some((t) => t.error);
+  // Imported trials re-simulated here (to be watched) say whether they reproduce the file.
+  const verified = trials.data.some((t) => t.verification);
   return h('table', { class: 'grid trials', 'data-testid': 'trials-table' },
     h('thead', null, h('tr', null,
-      ['Trial', 'Seed', 'Status', 'Periods', 'Attempts', 'Heartbeat', ...(errors ? ['Error'] : [])].map((c) => h('th', { scope: 'col' }, c)),
+      ['Trial', 'Seed', 'Status', 'Periods', 'Attempts', 'Heartbeat', ...(verified ? ['Verified'] : []), ...(errors ? ['Error'] : [])].map((c) => h('th', { scope: 'col' }, c)),
       h('th', { 'data-csv-skip': true }, ''))),
     h('tbody', null, trials.data.map((t) =>
       h('tr', { 'data-trial': t.index, 'data-status': t.status },
@@ -68,10 +71,19 @@ function trialsTable(exp: Experiment, trials: Trials, onRules: ((i: number) => v
         h('td', { class: 'num', 'data-csv': t.periods_done }, `${t.periods_done}/${total}`),
         h('td', { class: 'num' }, String(t.attempts)),
         h('td', { 'data-csv': t.heartbeat ?? '', title: fmtDate(t.heartbeat) }, fmtAgo(t.heartbeat) || '—'),
+        verified ? h('td', { class: 'small', 'data-verification': t.verification ?? '', title: t.verification_detail ?? '' }, verificationText(t)) : null,
         errors ? h('td', { class: 'small error-text' }, t.error ?? '') : null,
         h('td', { class: 'actions', 'data-csv-skip': true },
           h('a', { class: 'btn small', href: liveUrl(exp.id, t.index), target: '_blank', rel: 'noopener', 'data-action': 'live' }, 'Live view ↗'),
           onRules ? h('button', { class: 'btn small', type: 'button', 'data-action': 'rules', onclick: () => onRules(t.index) }, 'Rules') : null)))));
+}
+
+/** "verified", "mismatch at period 5, energy: …", "re-simulating 12/60", or "—". */
+function verificationText(t: Trial): string {
+  const r = t.resimulation;
+  if (t.verification === 'resimulating') return r ? `re-simulating ${r.periods_done}/${r.periods_total}` : 're-simulating';
+  if (t.verification === 'mismatch') return `mismatch at ${t.verification_detail ?? '?'}`;
+  return t.verification ?? '—';
 }
 
 export function rulesTable(rules: Rules, onlyMatching: boolean): HTMLTableElement {
