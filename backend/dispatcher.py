@@ -79,16 +79,19 @@ class Resimulation:
     """The stored (imported) indicators, period -> indicator -> value."""
     job_id: int | None = None
     """None: waiting for a free worker."""
+    resume_period: int = -1
+    """The checkpoint it continues from (a re-simulation a previous server left unfinished)."""
     periods_done: int = 0
     started: float = 0.0
     mismatch: Mismatch | None = None
 
     @property
     def eta_seconds(self) -> float | None:
-        if self.job_id is None or self.periods_done == 0:
+        ran = self.periods_done - (self.resume_period + 1)  # by this job
+        if self.job_id is None or ran <= 0:
             return None
         elapsed = time.monotonic() - self.started
-        return elapsed / self.periods_done * (self.periods_total - self.periods_done)
+        return elapsed / ran * (self.periods_total - self.periods_done)
 
 
 def describe_mismatch(m: Mismatch) -> str:
@@ -234,8 +237,8 @@ class Dispatcher:
         return self.call(self._delete, experiment_id)
 
     def resimulate(self, experiment_id: int, trial: int) -> bool:
-        """Queue the re-simulation of an imported trial that has no checkpoint and was never
-        verified; True when it was queued now or is already under way."""
+        """Queue the re-simulation of an imported trial that was never verified; True when it
+        was queued now or is already under way."""
         return bool(self.call(self._resimulate, experiment_id, trial))
 
     def resimulation(self, experiment_id: int, trial: int) -> Resimulation | None:
@@ -264,6 +267,7 @@ class Dispatcher:
     def _run(self) -> None:
         try:
             self._recover()
+            self._recover_resimulations()
         except Exception:
             log.exception("recovery failed")
         self._ready.set()
@@ -568,18 +572,38 @@ class Dispatcher:
         row = self.store.trial(experiment_id, trial)
         if rec is None or row is None or not is_imported(rec):
             return False
-        if row.verification is not None or self.store.checkpoint_periods(experiment_id, trial):
-            return False  # verified, mismatch or interrupted before: its result stands
-        spec = self._spec(rec)
-        imported = dict(self.store.trial_periods(experiment_id, trial))
-        self._resims[experiment_id, trial] = Resimulation(
-            experiment_id, trial, spec.n_periods, imported
-        )
+        if row.verification is not None:
+            return False  # verified or mismatch: its result stands
+        # A re-simulation that stopped early (a failed worker) continues where it got to.
+        latest = self.store.latest_checkpoint_periods(experiment_id, [trial]).get(trial, -1)
+        self._queue_resimulation(rec, trial, latest)
         self.store.record_resimulation(
             experiment_id, trial, {}, "resimulating", None, self.settings.keep_checkpoint_every
         )
         self._publish_trial(experiment_id, trial, "resimulating")
         return True
+
+    def _queue_resimulation(self, rec: ExperimentRecord, trial: int, resume_period: int) -> None:
+        spec = self._spec(rec)
+        imported = dict(self.store.trial_periods(rec.id, trial))
+        self._resims[rec.id, trial] = Resimulation(
+            rec.id,
+            trial,
+            spec.n_periods,
+            imported,
+            resume_period=resume_period,
+            periods_done=resume_period + 1,
+        )
+
+    def _recover_resimulations(self) -> None:
+        """Continue the re-simulations a previous server left unfinished, from their latest
+        checkpoints (the periods before it were compared already)."""
+        for t in self.store.trials_being_verified():
+            rec = self.store.get_experiment(t.experiment_id)
+            if rec is None:
+                continue
+            latest = self.store.latest_checkpoint_periods(rec.id, [t.index]).get(t.index, -1)
+            self._queue_resimulation(rec, t.index, latest)
 
     def _submit_resimulation(self) -> None:
         waiting = next((r for r in self._resims.values() if r.job_id is None), None)
@@ -590,12 +614,15 @@ class Dispatcher:
             self._resims.pop((waiting.experiment_id, waiting.trial), None)
             return
         waiting.job_id, waiting.started = next_job_id(), time.monotonic()
+        resume = None
+        if waiting.resume_period >= 0:
+            resume = self.store.checkpoints(rec.id, {waiting.trial: waiting.resume_period})
         self.executor.submit(
             JobSpec(
                 job_id=waiting.job_id,
                 spec_json=rec.spec_json,
                 indices=(waiting.trial,),
-                resume=None,
+                resume=resume,
                 checkpoint_every=self.settings.checkpoint_every,
             )
         )

@@ -609,6 +609,12 @@ class Store:
             ).all()
             return [TrialRecord.of(r) for r in rows]
 
+    def trials_being_verified(self) -> list[TrialRecord]:
+        """Trials whose re-simulation a previous server left unfinished."""
+        with self._read() as s:
+            rows = s.scalars(select(Trial).where(Trial.verification == "resimulating")).all()
+            return [TrialRecord.of(r) for r in rows]
+
     def trial(self, experiment_id: int, index: int) -> TrialRecord | None:
         with self._read() as s:
             row = s.get(Trial, (experiment_id, index))

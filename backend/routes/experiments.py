@@ -338,7 +338,7 @@ def resimulate_trial(
     the trial is re-simulated on the executor at low priority (after any waiting batch) and
     every period compared with the imported indicators (`verification`). Answers 202 while it
     waits or runs (`resimulation` has the progress), 200 when there is nothing to do: not
-    imported, already checkpointed, or verified before. Needs read access only: it derives
+    imported, or verified (or a mismatch) before. Needs read access only: it derives
     what the stored spec and seed determine, and changes no result."""
     _trial_or_404(store, exp, index)
     if dispatcher.resimulate(exp.id, index):

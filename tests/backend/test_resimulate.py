@@ -104,3 +104,28 @@ def test_experiments_run_here_are_not_resimulated(api: Api) -> None:
     api.wait(made["id"])
     r = api.client.post(f"/api/experiments/{made['id']}/trials/0/resimulate")
     assert r.status_code == 200 and r.json()["verification"] is None
+
+
+def test_a_resimulation_left_unfinished_continues_after_a_restart(
+    sqlite_db: str, tmp_path: Path, executor: LocalExecutor, doc: Doc
+) -> None:
+    from lab.runner import run_batch
+
+    settings = make_settings(sqlite_db, tmp_path)
+    first = start_api(settings, executor, paused=True)
+    api = next(first)
+    exp = _import(api, doc)
+    # What a server stopped after period 0 of trial 1's re-simulation leaves behind.
+    spec = ExperimentSpec.model_validate(doc["spec"])
+    blob = next(iter(run_batch(spec, [1]))).checkpoints[1]
+    api.services.store.record_resimulation(exp, 1, {1: (0, blob)}, "resimulating", None, 10)
+    first.close()
+    again = start_api(settings, executor)
+    api = next(again)
+    try:
+        t = _settled(api, exp, 1)
+        assert t["verification"] == "verified", t
+        periods = api.client.get(f"/api/experiments/{exp}/trials/1/checkpoints").json()
+        assert periods["periods"][-1] == 2
+    finally:
+        again.close()
