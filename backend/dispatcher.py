@@ -517,6 +517,10 @@ class Dispatcher:
             return False
         if rec.status not in TERMINAL:
             self._stop_experiment(experiment_id, "cancelled", None)
+        for key in [k for k in self._resims if k[0] == experiment_id]:
+            job_id = self._resims.pop(key).job_id
+            if job_id is not None:
+                self.executor.cancel(job_id)
         deleted = self.store.delete_experiment(experiment_id)
         self._on_delete(experiment_id)
         self._specs.pop(experiment_id, None)

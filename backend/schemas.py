@@ -258,6 +258,7 @@ class ResimulationPublic(BaseModel):
     periods_done: int
     """Periods re-simulated so far (0 while waiting for a free worker)."""
     periods_total: int
+    """The trial's periods."""
     steps_done: int
     """periods_done × the period length."""
     eta_seconds: float | None

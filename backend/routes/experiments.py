@@ -325,7 +325,11 @@ def list_trials(exp: ExperimentDep, store: StoreDep, dispatcher: DispatcherDep) 
 @router.post(
     "/{experiment_id}/trials/{index}/resimulate",
     response_model=TrialPublic,
-    responses={**R401, **R404},
+    responses={
+        202: {"model": TrialPublic, "description": "Re-simulation queued or under way."},
+        **R401,
+        **R404,
+    },
 )
 def resimulate_trial(
     exp: ExperimentDep,

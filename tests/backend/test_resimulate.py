@@ -129,3 +129,17 @@ def test_a_resimulation_left_unfinished_continues_after_a_restart(
         assert periods["periods"][-1] == 2
     finally:
         again.close()
+
+
+def test_deleting_an_experiment_under_re_simulation_stops_it(
+    api: Api, doc: Doc, caplog: pytest.LogCaptureFixture
+) -> None:
+    exp = _import(api, doc)
+    assert api.client.post(f"/api/experiments/{exp}/trials/0/resimulate").status_code == 202
+    assert api.client.delete(f"/api/experiments/{exp}", headers=api.admin).status_code == 204
+    assert api.services.dispatcher is not None
+    assert api.services.dispatcher.resimulation(exp, 0) is None
+    again = _import(api, doc)  # the same document, stored anew: the service goes on
+    assert api.client.post(f"/api/experiments/{again}/trials/1/resimulate").status_code == 202
+    assert _settled(api, again, 1)["verification"] == "verified"
+    assert not [r for r in caplog.records if r.name == "alec.dispatcher" and r.levelno >= 40]

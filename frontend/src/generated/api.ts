@@ -153,7 +153,7 @@ export interface paths {
          *     the trial is re-simulated on the executor at low priority (after any waiting batch) and
          *     every period compared with the imported indicators (`verification`). Answers 202 while it
          *     waits or runs (`resimulation` has the progress), 200 when there is nothing to do: not
-         *     imported, already checkpointed, or verified before. Needs read access only: it derives
+         *     imported, or verified (or a mismatch) before. Needs read access only: it derives
          *     what the stored spec and seed determine, and changes no result.
          */
         post: operations["resimulate_trial_api_experiments__experiment_id__trials__index__resimulate_post"];
@@ -1987,7 +1987,10 @@ export interface components {
              * @description Periods re-simulated so far (0 while waiting for a free worker).
              */
             periods_done: number;
-            /** Periods Total */
+            /**
+             * Periods Total
+             * @description The trial's periods.
+             */
             periods_total: number;
             /**
              * Steps Done
@@ -2964,6 +2967,15 @@ export interface operations {
         responses: {
             /** @description Successful Response */
             200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["TrialPublic"];
+                };
+            };
+            /** @description Re-simulation queued or under way. */
+            202: {
                 headers: {
                     [name: string]: unknown;
                 };
