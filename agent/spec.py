@@ -11,12 +11,13 @@ from typing import Annotated, Any, Literal, Self
 
 from pydantic import (
     BaseModel,
-    ConfigDict,
     Field,
     SerializerFunctionWrapHandler,
     model_serializer,
     model_validator,
 )
+
+from sim.spec import SPEC_CONFIG, Name, reject_loose_ints
 
 Variable = Literal["energy", "welfare", "activity"]
 VARIABLES: tuple[Variable, ...] = ("energy", "welfare", "activity")
@@ -36,10 +37,19 @@ EMOTIONS = ("happiness", "sadness", "fear", "anger")
 earlier one."""
 
 Unit = Annotated[float, Field(ge=0, le=1)]
+Coefficient = Annotated[float, Field(ge=-10, le=10)]
+"""A c_t(s_h) of Table 1 (±1 and ±0.4 in the paper); the bound keeps φ's range finite."""
+Threshold = Annotated[float, Field(ge=-100, le=100)]
+"""A rule-system threshold of Eq. 5–7 (the paper's are 0.2, 2 and 1)."""
 
 
 class Frozen(BaseModel):
-    model_config = ConfigDict(frozen=True, extra="forbid", validate_default=True)
+    model_config = SPEC_CONFIG  # finite floats only, as every spec
+
+    @model_validator(mode="before")
+    @classmethod
+    def _strict_ints(cls, data: Any) -> Any:
+        return reject_loose_ints(cls, data)
 
 
 class Categories(Frozen):
@@ -169,7 +179,7 @@ class GoalSpec(Frozen):
 
     model: Literal["homeostatic", "eb"] = "homeostatic"
     """'homeostatic' is EBII's goal system (paper §3.1); 'eb' the reconstructed EB emotion model."""
-    variables: tuple[Variable, ...] = VARIABLES
+    variables: Annotated[tuple[Variable, ...], Field(max_length=len(VARIABLES))] = VARIABLES
     """H of Eq. 1–4: the variables whose terms count in φ (Table 4 drops one at a time)."""
     w_energy: Unit = 1.0
     """[PAPER §5.2] weight w_h of energy."""
@@ -186,13 +196,13 @@ class GoalSpec(Frozen):
     the table's (1.0, 0.9) gap), no deficient band."""
     c_s: Annotated[float, Field(ge=0, le=10)] = 0.6
     """[PAPER Table 1] state coefficient c_s of Eq. 1."""
-    c_t_to_target: float = 1.0
+    c_t_to_target: Coefficient = 1.0
     """[PAPER Table 1] c_t(s_h) when s_h changed to Target."""
-    c_t_to_danger: float = -1.0
+    c_t_to_danger: Coefficient = -1.0
     """[PAPER Table 1] c_t(s_h) when s_h changed to Danger."""
-    c_t_target_to_recovery: float = -0.4
+    c_t_target_to_recovery: Coefficient = -0.4
     """[PAPER Table 1] c_t(s_h) for Target → Recovery."""
-    c_t_danger_to_recovery: float = 0.4
+    c_t_danger_to_recovery: Coefficient = 0.4
     """[PAPER Table 1] c_t(s_h) for Danger → Recovery."""
     c_p: Annotated[float, Field(ge=0, le=10)] = 0.2
     """[PAPER Table 1] prediction coefficient c_p of Eq. 1."""
@@ -300,11 +310,11 @@ class CognitiveSpec(Frozen):
     """False disables rule acquisition (only-emotional ≡ EBII)."""
     max_rules: Annotated[int, Field(ge=1, le=10_000)] = 100
     """[PAPER §5.2] at most this many rules; the least recently used is deleted first."""
-    t_success: float = 0.2
+    t_success: Threshold = 0.2
     """[PAPER §5.2] T_success of Eq. 5 (version I)."""
-    t_expand: float = 2.0
+    t_expand: Threshold = 2.0
     """[PAPER §5.2] T_expand of Eq. 6."""
-    t_shrink: float = 1.0
+    t_shrink: Threshold = 1.0
     """[PAPER §5.2] T_shrink of Eq. 7."""
     rule_bonus: Annotated[float, Field(ge=0, le=100)] = 1.0
     """[PAPER §4.2.1] added to the Q-value of each behaviour a matching rule suggests."""
@@ -366,7 +376,7 @@ class BehaviourSpec(Frozen):
 class ControllerSpec(Frozen):
     """One controller. Variants are data; see `agent/presets.py`."""
 
-    name: str = "custom"
+    name: Name = "custom"
     """A label; presets set their own name."""
     selector: Literal["boltzmann", "random"] = "boltzmann"
     """'boltzmann' selects by Q-values (+ rule bonus); 'random' uniformly (Random, fn 6)."""

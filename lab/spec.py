@@ -2,13 +2,13 @@
 
 from __future__ import annotations
 
-from typing import Annotated, Self
+from typing import Annotated, Any, Self
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import BaseModel, Field, model_validator
 
 from agent.spec import ControllerSpec
-from sim.spec import WorldSpec, default_world
+from sim.spec import SPEC_CONFIG, WorldSpec, default_world, reject_loose_ints
 
 INDICATORS = ("reinforcement", "energy", "distance", "collisions")
 """The paper's four per-period indicators (§5.3), in report order."""
@@ -17,7 +17,12 @@ INDICATORS = ("reinforcement", "energy", "distance", "collisions")
 class ExperimentSpec(BaseModel):
     """What `alec run` and `POST /api/experiments` take. Immutable once created."""
 
-    model_config = ConfigDict(frozen=True, extra="forbid", validate_default=True)
+    model_config = SPEC_CONFIG
+
+    @model_validator(mode="before")
+    @classmethod
+    def _strict_ints(cls, data: Any) -> Any:
+        return reject_loose_ints(cls, data)
 
     controller: ControllerSpec
     """The controller configuration."""

@@ -12,26 +12,68 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
-from typing import Annotated, Self
+from typing import Annotated, Any, Final, Self
 
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import AfterValidator, BaseModel, ConfigDict, Field, model_validator
 
 PositiveMM = Annotated[float, Field(gt=0)]
+
+MAX_ARENA_MM: Final = 10_000.0
+"""Largest arena side (and wall thickness bound below): 10 m, 140 Khepera lengths. Past this a
+trial is not an experiment but an overflow waiting to happen (the coordinates go into pymunk)."""
+MAX_OBSTACLES: Final = 256
+"""Most interior obstacles of a world: each one costs every sensor of every robot every step."""
+MAX_SOURCES: Final = 16
+"""Most energy sources of a world."""
+MAX_NAME: Final = 200
+"""Longest name or label of any spec (the experiment name column's length)."""
+
+SPEC_CONFIG: Final = ConfigDict(
+    frozen=True, extra="forbid", validate_default=True, allow_inf_nan=False
+)
+"""Every spec: immutable, unknown fields rejected, defaults validated, and NaN/±Infinity refused
+wherever a float is taken (one NaN in a stored spec used to break every list page)."""
+
+
+def _no_nul(text: str) -> str:
+    if "\x00" in text:
+        raise ValueError("must not contain NUL characters")
+    return text
+
+
+Name = Annotated[str, Field(max_length=MAX_NAME), AfterValidator(_no_nul)]
+"""A label: at most MAX_NAME characters, no NUL (PostgreSQL text cannot hold one)."""
+
+
+def reject_loose_ints(cls: type[BaseModel], data: Any) -> Any:
+    """Integers are integers: pydantic's lax mode would take `true` for 1 and 2.0 for 2. Called
+    by every spec's before-validator, before the field validators run."""
+    if isinstance(data, dict):
+        for name, info in cls.model_fields.items():
+            value = data.get(name)
+            if info.annotation is int and isinstance(value, bool | float | str):
+                raise ValueError(f"{name}: expected an integer, got {type(value).__name__}")
+    return data
 
 
 class Frozen(BaseModel):
     """Base for every spec: immutable, unknown fields rejected, validated on assignment."""
 
-    model_config = ConfigDict(frozen=True, extra="forbid", validate_default=True)
+    model_config = SPEC_CONFIG
+
+    @model_validator(mode="before")
+    @classmethod
+    def _strict_ints(cls, data: Any) -> Any:
+        return reject_loose_ints(cls, data)
 
 
 class Rect(Frozen):
     """An axis-aligned obstacle (brick wall) in arena coordinates, mm."""
 
-    x0: float
-    y0: float
-    x1: float
-    y1: float
+    x0: Annotated[float, Field(ge=-MAX_ARENA_MM, le=2 * MAX_ARENA_MM)]
+    y0: Annotated[float, Field(ge=-MAX_ARENA_MM, le=2 * MAX_ARENA_MM)]
+    x1: Annotated[float, Field(ge=-MAX_ARENA_MM, le=2 * MAX_ARENA_MM)]
+    y1: Annotated[float, Field(ge=-MAX_ARENA_MM, le=2 * MAX_ARENA_MM)]
 
     @model_validator(mode="after")
     def _ordered(self) -> Self:
@@ -43,9 +85,9 @@ class Rect(Frozen):
 class SourceSpec(Frozen):
     """An energy source: a lamp boxed into a corner (spec §3.3, §3.5)."""
 
-    x: float
+    x: Annotated[float, Field(ge=0, le=MAX_ARENA_MM)]
     """Lamp position, mm (arena coordinates)."""
-    y: float
+    y: Annotated[float, Field(ge=0, le=MAX_ARENA_MM)]
     """Lamp position, mm (arena coordinates)."""
 
 
@@ -115,11 +157,11 @@ class SensorSpec(Frozen):
 
     pixel_mm: PositiveMM = 2.0
     """[SRC world.c] obstacles live in a bitmap of 2 mm pixels; probe offsets are in pixels."""
-    light_dark: float = 500.0
+    light_dark: Annotated[float, Field(ge=0, le=10_000)] = 500.0
     """[SRC] ambient-light value in the dark."""
-    light_floor: float = 50.0
+    light_floor: Annotated[float, Field(ge=0, le=10_000)] = 50.0
     """[SRC] the value never drops below this under strong light."""
-    light_gain: float = 450.0
+    light_gain: Annotated[float, Field(ge=0, le=10_000)] = 450.0
     """[SRC] value −= cos(1.5 θ)·d·450 per lamp."""
     light_range_mm: PositiveMM = 250.0
     """[SRC] d = (250 − D)/250: a lamp farther than this is not seen."""
@@ -167,23 +209,23 @@ class EnergySpec(Frozen):
 class WorldSpec(Frozen):
     """One world: arena, obstacles, lamps, robot, sensors, energy. Frozen and validated."""
 
-    name: str = "default"
+    name: Name = "default"
     """A label for reports."""
-    width_mm: PositiveMM = 600.0
+    width_mm: Annotated[float, Field(gt=0, le=MAX_ARENA_MM)] = 600.0
     """[DEFAULT D1] free interior width (spec §3.3)."""
-    height_mm: PositiveMM = 600.0
+    height_mm: Annotated[float, Field(gt=0, le=MAX_ARENA_MM)] = 600.0
     """[DEFAULT D1] free interior height."""
-    wall_mm: PositiveMM = 20.0
+    wall_mm: Annotated[float, Field(gt=0, le=MAX_ARENA_MM)] = 20.0
     """[SRC world.h] bricks are 20 mm thick; the outer wall uses the same thickness."""
-    obstacles: tuple[Rect, ...] = ()
+    obstacles: Annotated[tuple[Rect, ...], Field(max_length=MAX_OBSTACLES)] = ()
     """Interior bricks and walls (the outer wall is implicit)."""
-    sources: tuple[SourceSpec, ...] = ()
+    sources: Annotated[tuple[SourceSpec, ...], Field(max_length=MAX_SOURCES)] = ()
     """Energy sources (lamps)."""
     robot: RobotSpec = RobotSpec()
     physics: PhysicsSpec = PhysicsSpec()
     sensors: SensorSpec = SensorSpec()
     energy: EnergySpec = EnergySpec()
-    distance_unit_mm: PositiveMM = 200.0
+    distance_unit_mm: Annotated[float, Field(gt=0, le=MAX_ARENA_MM)] = 200.0
     """[DEFAULT D2] the paper's distance unit (spec §3.2-3); distances are also reported in mm."""
     distance_window: Annotated[int, Field(ge=2, le=100_000)] = 100
     """[PAPER §5.3] distance = diagonal of the bounding box of the positions in each such window."""
@@ -192,24 +234,30 @@ class WorldSpec(Frozen):
     this radius, 15 px) lies on an obstacle; we also require the body to be clear of obstacles
     and the centre to be outside the pockets, free space cut off from the rest of the arena such
     as the inside of a lamp's guard (`sim.khepera.enclosed_pockets`)."""
-    start_pose: tuple[float, float, float] | None = None
-    """Fixed start (x, y, α) instead of a random one; must be in free space."""
+    start_pose: (
+        tuple[float, float, Annotated[float, Field(ge=-2 * math.tau, le=2 * math.tau)]] | None
+    ) = None
+    """Fixed start (x, y, α) instead of a random one; must be in free space (the body inside the
+    arena and clear of every obstacle), α within ±2 turns."""
 
     @model_validator(mode="after")
     def _geometry(self) -> Self:
-        for i, r in enumerate(self.obstacles):
-            if r.x1 < 0 or r.y1 < 0 or r.x0 > self.width_mm or r.y0 > self.height_mm:
-                raise ValueError(f"obstacles[{i}] lies outside the arena")
+        w, h, t = self.width_mm, self.height_mm, self.wall_mm
+        for i, r in enumerate(self.obstacles):  # may reach into the outer wall, not beyond it
+            if r.x0 < -t or r.y0 < -t or r.x1 > w + t or r.y1 > h + t:
+                raise ValueError(f"obstacles[{i}]: lies outside the arena (and its outer wall)")
         for i, s in enumerate(self.sources):
             if not (0 <= s.x <= self.width_mm and 0 <= s.y <= self.height_mm):
-                raise ValueError(f"sources[{i}] lies outside the arena")
+                raise ValueError(f"sources[{i}]: lies outside the arena")
         radius = self.robot.radius_mm
         if self.width_mm <= 2 * radius or self.height_mm <= 2 * radius:
             raise ValueError("width_mm and height_mm must exceed the robot diameter")
         if self.start_pose is not None:
             x, y, _ = self.start_pose
+            if not (radius <= x <= w - radius and radius <= y <= h - radius):
+                raise ValueError(f"start_pose: ({x}, {y}) puts the robot outside the arena")
             if _rect_gap(x, y, self) < radius:
-                raise ValueError(f"start_pose ({x}, {y}) puts the robot inside a wall or obstacle")
+                raise ValueError(f"start_pose: ({x}, {y}) puts the robot inside a wall or obstacle")
         return self
 
     def all_rects(self) -> tuple[Rect, ...]:
