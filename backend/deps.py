@@ -82,6 +82,17 @@ async def require_read(services: ServicesDep, token: TokenDep) -> None:
         raise _unauthorized("reading needs an API token when the server is not on loopback")
 
 
+async def require_metrics(services: ServicesDep, token: TokenDep) -> None:
+    """/metrics: open on loopback or with `ALEC_METRICS_PUBLIC=1`, otherwise any valid token
+    (experiment counts and throughput are nobody else's business)."""
+    settings = services.settings
+    if token is None and not (settings.loopback_only or settings.metrics_public):
+        raise _unauthorized("metrics need an API token when the server is not on loopback")
+
+
+MetricsAccess = Annotated[None, Depends(require_metrics)]
+
+
 def _require(role: Role) -> object:
     async def dep(token: TokenDep) -> TokenRecord:
         if token is None:

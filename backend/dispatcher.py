@@ -283,8 +283,8 @@ class Dispatcher:
         while self.executor.free_slots() > 0:
             if not self._pending and not self._promote():
                 return
-            batch = self._pending.popleft()
-            self._submit(batch)
+            if self._pending:  # an experiment that could not be promoted added no batch
+                self._submit(self._pending.popleft())
 
     def _promote(self) -> bool:
         """Start the oldest queued experiment: split its trials into batches."""
@@ -312,7 +312,11 @@ class Dispatcher:
         rec = self.store.get_experiment(batch.experiment_id)
         if rec is None or rec.status in TERMINAL:
             return
-        self._spec(rec)
+        try:
+            self._spec(rec)
+        except ValidationError as exc:
+            self._unrunnable(rec, exc)
+            return
         resume = None
         if batch.resume_period >= 0:
             wanted = dict.fromkeys(batch.indices, batch.resume_period)

@@ -13,8 +13,9 @@ from fastapi.exceptions import RequestValidationError
 from fastapi.middleware.cors import CORSMiddleware
 from fastapi.staticfiles import StaticFiles
 
-from backend import live_proxy
+from backend import live_proxy, logs
 from backend.executors import Executor
+from backend.guard import RequestGuard
 from backend.routes import experiments, misc
 from backend.services import Services, code_version
 from backend.settings import Settings
@@ -25,8 +26,10 @@ Run robot-learning experiments from Gadanho's ALEC paper (JMLR 2003): submit a c
 (a preset or a full spec) × a world × N trials, follow progress, read learning curves and table
 summaries computed on the server, compare two controllers with RANOVA.
 
-Writes need `Authorization: Bearer TOKEN` (`alec token create --role submit|admin`); reads are
-open while the server listens on loopback only.
+Writes need `Authorization: Bearer TOKEN` (`alec token create --role submit|admin`), checked
+before the body is read; reads (and /metrics) are open while the server listens on loopback only,
+and then only to requests whose Host is a loopback name. Request bodies are limited to
+`ALEC_MAX_BODY_BYTES` (imports: `ALEC_MAX_IMPORT_BYTES`): 413 beyond.
 """
 
 
@@ -57,6 +60,8 @@ def create_app(
     )
     app.state.services = services
     app.add_exception_handler(RequestValidationError, validation_handler)
+    logs.redact_tokens()
+    app.add_middleware(RequestGuard, services=services, routes=lambda: app.router.routes)
     if settings.cors_origins:
         app.add_middleware(
             CORSMiddleware,

@@ -15,7 +15,7 @@ from pydantic.config import JsonDict
 from agent.presets import PRESETS
 from agent.spec import ControllerSpec
 from lab.spec import ExperimentSpec
-from sim.spec import WorldSpec
+from sim.spec import Name, WorldSpec
 
 Status = Literal["queued", "running", "completed", "failed", "cancelled"]
 TrialStatus = Literal["queued", "running", "completed", "failed", "cancelled"]
@@ -110,7 +110,7 @@ class ExperimentCreate(BaseModel):
         },
     )
 
-    name: Annotated[str | None, Field(max_length=200)] = None
+    name: Name | None = None
     """A label (default: the preset or controller name)."""
     preset: Annotated[
         str | None,
@@ -121,16 +121,16 @@ class ExperimentCreate(BaseModel):
     """A full controller spec (omitted fields take their defaults); give this or `preset`."""
     world: SkipValidation[WorldSpec | str | None] = None
     """A WorldSpec object or a world preset name ('default', 'michel'); default: 'default'."""
-    trials: Annotated[int | None, Field(ge=1, le=10_000)] = None
+    trials: Annotated[int | None, Field(ge=1, le=10_000, strict=True)] = None
     """Independent trials (default 100)."""
-    steps: Annotated[int | None, Field(ge=1, le=100_000_000)] = None
+    steps: Annotated[int | None, Field(ge=1, le=100_000_000, strict=True)] = None
     """Steps per trial (default 3,000,000)."""
-    period: Annotated[int | None, Field(ge=1, le=100_000_000)] = None
+    period: Annotated[int | None, Field(ge=1, le=100_000_000, strict=True)] = None
     """Steps per period; must divide `steps` and be a multiple of the world's distance window
     (default 50,000)."""
-    seed: Annotated[int | None, Field(ge=0, lt=2**63)] = None
+    seed: Annotated[int | None, Field(ge=0, lt=2**63, strict=True)] = None
     """Root seed; trial i's seed derives from (seed, i) alone (default 0)."""
-    summary_steps: Annotated[int | None, Field(ge=1, le=100_000_000)] = None
+    summary_steps: Annotated[int | None, Field(ge=1, le=100_000_000, strict=True)] = None
     """Steps summarised by `/summary` at the end of each trial (default 500,000)."""
 
 
@@ -190,6 +190,9 @@ class ExperimentPublic(BaseModel):
     """Why it failed (null otherwise)."""
     spec: ExperimentSpec
     """The full, immutable experiment spec."""
+    spec_problem: str | None = None
+    """Set when the stored spec does not validate with this code version (it was stored by
+    another one): what is wrong; the fields named show their defaults in `spec`."""
 
 
 class ExperimentsPublic(BaseModel):
@@ -437,13 +440,15 @@ class CompareRequest(BaseModel):
         json_schema_extra={"examples": [{"experiments": [1, 2], "permutations": 10000}]},
     )
 
-    experiments: Annotated[list[Annotated[int, Field(ge=1)]], Field(min_length=2, max_length=2)]
+    experiments: Annotated[
+        list[Annotated[int, Field(ge=1, le=2**62, strict=True)]], Field(min_length=2, max_length=2)
+    ]
     """The two experiment ids (A, B)."""
     indicator: Annotated[str | None, Field(max_length=100, examples=["energy"])] = None
     """Compare this indicator only (default: every indicator both experiments have)."""
-    permutations: Annotated[int, Field(ge=1, le=100_000)] = 10_000
+    permutations: Annotated[int, Field(ge=1, le=100_000, strict=True)] = 10_000
     """Random relabellings for the RANOVA null distribution (the paper used 100,000)."""
-    seed: Annotated[int, Field(ge=0, lt=2**32)] = 0
+    seed: Annotated[int, Field(ge=0, lt=2**32, strict=True)] = 0
     """Seed of the permutations (the p-values are reproducible)."""
 
 

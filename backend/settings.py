@@ -51,8 +51,20 @@ class Settings(BaseSettings):
     """`alec serve` also starts the viser live view and proxies it at /live/."""
     live_port: Annotated[int, Field(ge=1, le=65535)] = 8081
     """Port of the viser live view (bound to loopback, reached through the API at /live/)."""
+    max_body_bytes: Annotated[int, Field(ge=1024, le=2**31)] = 1 << 20
+    """Largest request body of a write route (1 MiB; a full controller spec is ~5 KB): a
+    larger one is a 413, refused from its Content-Length or as soon as the stream passes it."""
+    max_import_bytes: Annotated[int, Field(ge=1024, le=2**33)] = 64 << 20
+    """Largest results document `POST /api/experiments/import` takes (64 MiB; a paper-sized
+    run of 100 trials × 60 periods is ~2 MB of JSON)."""
+    allowed_hosts: Annotated[list[str], NoDecode] = []
+    """While bound to loopback, requests must name a loopback host (localhost, *.localhost,
+    127.0.0.0/8, ::1) or one of these (comma-separated) in their Host header, so that a web
+    page cannot reach the open reads by DNS rebinding. Ignored off loopback."""
+    metrics_public: bool = False
+    """Serve /metrics without a token off loopback (on loopback it is always open)."""
 
-    @field_validator("cors_origins", mode="before")
+    @field_validator("cors_origins", "allowed_hosts", mode="before")
     @classmethod
     def _split_origins(cls, value: object) -> object:
         if isinstance(value, str):

@@ -20,6 +20,7 @@ from agent.presets import PRESETS
 from agent.spec import ControllerSpec
 from backend.schemas import ExperimentCreate
 from backend.store import PeriodRow
+from lab.indicators import indicator_ranges, out_of_range
 from lab.spec import ExperimentSpec, trial_seed
 from sim.spec import WORLD_PRESETS, WorldSpec, world_preset
 
@@ -228,8 +229,9 @@ def import_key(doc: Mapping[str, Any]) -> str:
 def results_document(doc: Mapping[str, Any]) -> ImportedResults:
     """Validate a results document (`alec run --out`): its `spec` is an ExperimentSpec; its
     trials are exactly 0…trials−1, each with its derived seed and every period in order with
-    finite indicators. Every problem (up to MAX_PROBLEMS) is reported at once as a 422 naming
-    its field, e.g. `trials[3].periods[7].energy: not a finite number (nan)`."""
+    finite indicators inside their ranges (`lab.indicators.indicator_ranges`). Every problem
+    (up to MAX_PROBLEMS) is reported at once as a 422 naming its field, e.g.
+    `trials[3].periods[7].energy: not a finite number (nan)`."""
     if "spec" not in doc:
         raise RequestValidationError([_error(["body", "spec"], "Field required", "missing")])
     try:
@@ -263,6 +265,8 @@ def _check_header(doc: Mapping[str, Any], spec: ExperimentSpec, problems: _Probl
                 problems.missing([field])
         elif not isinstance(value, str) or not 1 <= len(value) <= TEXT_LIMIT:
             problems.add([field], f"expected a string of 1 to {TEXT_LIMIT} characters")
+        elif "\x00" in value:
+            problems.add([field], "must not contain NUL characters")
     expected = {
         "seed": spec.seed,
         "steps": spec.steps,
@@ -294,6 +298,7 @@ def _check_trials(
         for t in trials
     )
     names = [n for n in STORED_INDICATORS if with_r or n not in OPTIONAL_INDICATORS]
+    ranges = indicator_ranges(spec.controller)
     seen: dict[int, int] = {}
     rows: list[PeriodRow] = []
     for i, trial in enumerate(trials):
@@ -321,7 +326,7 @@ def _check_trials(
                     f"{_show(seed)} is not trial {index}'s seed "
                     f"trial_seed(spec.seed, {index}) = {want}",
                 )
-        rows += _check_periods(trial, i, index, spec, names, problems)
+        rows += _check_periods(trial, i, index, spec, names, ranges, problems)
     rows.sort(key=lambda r: (r.trial, r.period))
     return rows
 
@@ -332,6 +337,7 @@ def _check_periods(
     index: Any,
     spec: ExperimentSpec,
     names: Sequence[str],
+    ranges: dict[str, tuple[float, float]],
     problems: _Problems,
 ) -> list[PeriodRow]:
     periods = trial.get("periods")
@@ -364,10 +370,11 @@ def _check_periods(
                 problems.missing([*where, name])
                 continue
             value = _finite(entry[name])
-            if isinstance(value, str):
-                problems.add([*where, name], value)
+            problem = value if isinstance(value, str) else out_of_range(name, value, ranges)
+            if problem is not None:
+                problems.add([*where, name], problem)
             else:
-                values[name] = value
+                values[name] = float(value)
         if _is_int(index) and len(values) == len(names):
             rows.append(PeriodRow(index, j, values))
     return rows

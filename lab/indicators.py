@@ -13,6 +13,8 @@ import math
 import numpy as np
 from numba import njit
 
+from agent.spec import ControllerSpec
+
 # Accumulator columns.
 A_PHI, A_ENERGY, A_BUMPS, A_DIAG, A_WINDOWS, A_X0, A_X1, A_Y0, A_Y1, A_STEPS = range(10)
 N_ACC = 10
@@ -70,3 +72,49 @@ def period_values(acc: np.ndarray, i: int, distance_unit_mm: float) -> dict[str,
         "distance_mm": float(diag),
         "collisions": float(100.0 * a[A_BUMPS] / steps),
     }
+
+
+RANGE_TOLERANCE = 1e-9
+"""Slack on the bounds below for the rounding of a period mean."""
+
+
+def reinforcement_bound(controller: ControllerSpec | None) -> float:
+    """The largest |φ| of Eq. 1 under a controller's goal system, so the largest |mean φ| of a
+    period: |r_s| ≤ 1, each variable of H adds at most max|c_t|·w_h and c_p·|r_p|·w_h with
+    |r_p| ≤ 1; EB's φ is ± the dominant emotion's intensity, in [−1, 1]. Without a controller,
+    the bound the spec's field limits allow."""
+    if controller is None:
+        return 10.0 + 3 * (10.0 + 10.0)  # c_s ≤ 10, |c_t| ≤ 10, c_p ≤ 10, three w_h ≤ 1
+    g = controller.goal
+    if g.model == "eb":
+        return 1.0
+    c_t = max(
+        abs(g.c_t_to_target),
+        abs(g.c_t_to_danger),
+        abs(g.c_t_target_to_recovery),
+        abs(g.c_t_danger_to_recovery),
+    )
+    return g.c_s + (c_t + g.c_p) * sum(g.weights())
+
+
+def indicator_ranges(controller: ControllerSpec | None) -> dict[str, tuple[float, float]]:
+    """The closed range of each stored indicator: what import, `alec report` and `alec compare`
+    accept (energy is a fraction, collisions a percentage of steps, distances are lengths)."""
+    phi = reinforcement_bound(controller) + RANGE_TOLERANCE
+    return {
+        "reinforcement": (-phi, phi),
+        "energy": (0.0, 1.0 + RANGE_TOLERANCE),
+        "distance": (0.0, math.inf),
+        "distance_mm": (0.0, math.inf),
+        "collisions": (0.0, 100.0 + RANGE_TOLERANCE),
+    }
+
+
+def out_of_range(name: str, value: float, ranges: dict[str, tuple[float, float]]) -> str | None:
+    """Why `value` cannot be indicator `name`, or None (unknown indicators are not checked)."""
+    lo, hi = ranges.get(name, (-math.inf, math.inf))
+    if lo <= value <= hi:
+        return None
+    low = lo + RANGE_TOLERANCE if lo < 0 else lo
+    upper = "" if math.isinf(hi) else f" to {hi - RANGE_TOLERANCE:g}"
+    return f"{value:g} is outside the range of {name} ({low:g}{upper or ' or more'})"

@@ -19,7 +19,9 @@ from types import MappingProxyType
 from typing import TYPE_CHECKING, Any, Final
 
 import numpy as np
+from pydantic import ValidationError
 
+from agent.spec import ControllerSpec
 from lab.claims import Curves, claims_markdown, comparisons_markdown
 from lab.paper import (
     FIGURES,
@@ -31,6 +33,7 @@ from lab.paper import (
     Text,
     Value,
 )
+from lab.indicators import indicator_ranges, out_of_range
 from lab.spec import INDICATORS
 from lab.stats import FloatArray, across_trials, curve_stats, summary
 
@@ -162,6 +165,16 @@ def _number(value: object, path: Path, where: str) -> float:
     return float(value)
 
 
+def _controller(doc: Mapping[str, Any]) -> ControllerSpec | None:
+    """The document's controller, for the range of its reinforcement; None if it has no valid
+    one (then the widest range any controller allows applies)."""
+    spec = doc.get("spec")
+    try:
+        return ControllerSpec.model_validate(spec["controller"]) if isinstance(spec, dict) else None
+    except (KeyError, ValidationError):
+        return None
+
+
 def read_document(path: str | Path) -> dict[str, Any]:
     """The JSON object of a results file: `.json`, or gzip-compressed `.json.gz` (any `.gz`).
 
@@ -231,6 +244,7 @@ def load_results(path: str | Path) -> Results:
     has_reinforcement = any("reinforcement" in p for trial in rows for p in trial)
     names = [n for n in INDICATORS if n in REQUIRED_INDICATORS or has_reinforcement]
     curves: dict[str, FloatArray] = {}
+    ranges = indicator_ranges(_controller(doc))
     for name in names:
         matrix = np.empty((len(rows), n_periods))
         for i, trial in enumerate(rows):
@@ -238,7 +252,11 @@ def load_results(path: str | Path) -> Results:
                 where = f"trials[{i}].periods[{j}]"
                 if name not in entry:
                     raise ResultsFormatError(f"{path}: {where}: missing key '{name}'")
-                matrix[i, j] = _number(entry[name], path, f"{where}.{name}")
+                value = _number(entry[name], path, f"{where}.{name}")
+                problem = out_of_range(name, value, ranges)
+                if problem is not None:
+                    raise ResultsFormatError(f"{path}: {where}.{name}: {problem}")
+                matrix[i, j] = value
         curves[name] = matrix
 
     steps, seed = doc.get("steps"), doc.get("seed")

@@ -9,6 +9,7 @@ from typing import Annotated, Any
 
 import anyio
 from fastapi import APIRouter, Body, Header, HTTPException, Path, Query, Request, Response, status
+from fastapi.exceptions import RequestValidationError
 from fastapi.sse import EventSourceResponse, ServerSentEvent
 from pydantic import ValidationError
 
@@ -25,7 +26,18 @@ from backend.deps import (
     SubmitToken,
 )
 from backend.dispatcher import progress_payload
-from backend.routes.common import R401, R403, R404, R409, R422, R503, dumps, json_response, public
+from backend.routes.common import (
+    R401,
+    R403,
+    R404,
+    R409,
+    R413,
+    R422,
+    R503,
+    dumps,
+    json_response,
+    public,
+)
 from backend.schemas import (
     CheckpointsPublic,
     CurvesPublic,
@@ -64,6 +76,7 @@ TrialIndex = Annotated[int, Path(ge=0, le=2**31, description="Trial index (0-bas
         **R401,
         **R403,
         **R409,
+        **R413,
         **R422,
     },
 )
@@ -137,6 +150,7 @@ _IMPORT_EXAMPLE: dict[str, Any] = {  # (OpenAPI drops nulls from examples)
         201: {"description": "Stored a new, completed experiment."},
         **R401,
         **R403,
+        **R413,
         **R422,
     },
 )
@@ -167,6 +181,10 @@ def import_experiment(
     0…trials−1 with their derived seeds and every period with finite indicators; a bad
     document is a 422 naming the field and stores nothing. Importing the same document again
     answers 200 with the experiment it made."""
+    if name is not None and "\x00" in name:
+        raise RequestValidationError(
+            [{"type": "value_error", "loc": ["query", "name"], "msg": "must not contain NUL"}]
+        )
     doc = results_document(document)
     rec, created = dispatcher.import_results(
         doc.spec,
@@ -395,7 +413,7 @@ def trial_rules(
 @router.post(
     "/{experiment_id}/cancel",
     response_model=ExperimentPublic,
-    responses={**R401, **R403, **R404, **R409},
+    responses={**R401, **R403, **R404, **R409, **R413, **R422},
 )
 def cancel_experiment(
     _token: SubmitToken, exp: ExperimentDep, dispatcher: DispatcherDep
@@ -413,7 +431,9 @@ def cancel_experiment(
 
 
 @router.delete(
-    "/{experiment_id}", status_code=status.HTTP_204_NO_CONTENT, responses={**R401, **R403, **R404}
+    "/{experiment_id}",
+    status_code=status.HTTP_204_NO_CONTENT,
+    responses={**R401, **R403, **R404, **R413, **R422},
 )
 def delete_experiment(
     _token: AdminToken, exp: ExperimentDep, dispatcher: DispatcherDep

@@ -11,8 +11,8 @@ from fastapi.sse import EventSourceResponse, ServerSentEvent
 
 from agent.presets import PRESETS
 from backend import analysis
-from backend.deps import ReadAccess, ServicesDep, StoreDep, StreamReadAccess
-from backend.routes.common import R401, R404, R422
+from backend.deps import MetricsAccess, ReadAccess, ServicesDep, StoreDep, StreamReadAccess
+from backend.routes.common import R401, R404, R413, R422
 from backend.schemas import (
     CompareRequest,
     CompareResponse,
@@ -43,7 +43,7 @@ def _finite(x: float) -> float | None:
     return x if math.isfinite(x) else None
 
 
-@api.post("/compare", response_model=CompareResponse, responses={**R401, **R404, **R422})
+@api.post("/compare", response_model=CompareResponse, responses={**R401, **R404, **R413, **R422})
 def compare(body: CompareRequest, store: StoreDep, _read: ReadAccess) -> CompareResponse:
     """RANOVA (permutation) and two-way ANOVA p-values of A vs B and the paper's verdict, per
     indicator, over the trials of each experiment that have every period."""
@@ -138,9 +138,12 @@ async def healthz(services: ServicesDep) -> Health:
 @root.get(
     "/metrics",
     response_class=Response,
-    responses={200: {"content": {"text/plain": {}}, "description": "Prometheus text format."}},
+    responses={
+        200: {"content": {"text/plain": {}}, "description": "Prometheus text format."},
+        **R401,
+    },
 )
-def metrics(services: ServicesDep, store: StoreDep) -> Response:
+def metrics(services: ServicesDep, store: StoreDep, _access: MetricsAccess) -> Response:
     """Prometheus metrics: experiments by status, trials running, period results written,
     trial-steps per second."""
     counts = store.status_counts()
