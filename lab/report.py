@@ -23,6 +23,7 @@ from pydantic import ValidationError
 
 from agent.spec import ControllerSpec
 from lab.claims import Curves, claims_markdown, comparisons_markdown
+from lab.indicators import indicator_ranges, out_of_range
 from lab.paper import (
     FIGURES,
     PAPER_END_STATES,
@@ -33,7 +34,6 @@ from lab.paper import (
     Text,
     Value,
 )
-from lab.indicators import indicator_ranges, out_of_range
 from lab.spec import INDICATORS
 from lab.stats import FloatArray, across_trials, curve_stats, summary
 
