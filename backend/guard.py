@@ -21,7 +21,7 @@ from collections.abc import Awaitable, Callable, MutableMapping
 from typing import Any, Final
 
 import anyio
-from starlette.routing import Route
+from starlette.routing import Match, Mount
 from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
 from backend.auth import hash_token
@@ -34,6 +34,7 @@ IMPORT_PATH: Final = "/api/experiments/import"
 OPEN_POSTS: Final = ("/api/compare",)
 """POST routes that are reads: open without a token while on loopback (as `deps.require_read`)."""
 BODY_METHODS: Final = frozenset({"POST", "PUT", "PATCH", "DELETE"})
+ROUTE_METHODS: Final = ("GET", "HEAD", "POST", "PUT", "PATCH", "DELETE")
 
 
 class _TooLargeError(Exception):
@@ -136,31 +137,34 @@ class RequestGuard:
         if scope["type"] == "websocket":
             return await self.app(scope, receive, send)
         method, path = scope["method"], scope["path"]
-        if method in ("HEAD", "OPTIONS"):
-            allowed = self._methods(path)
-            if allowed and method not in allowed:
-                return await self._head_or_options(scope, receive, send, allowed)
+        if not self._routed(scope):
+            allowed = self._methods(scope)
+            if allowed:  # a route's path, not this method: never the dashboard's mount
+                return await self._other_method(scope, receive, send, allowed)
         if method in BODY_METHODS and path.startswith("/api/"):
             return await self._body_route(scope, receive, send, headers)
         return await self.app(scope, receive, send)
 
     # 2. method -------------------------------------------------------------------------------
 
-    def _methods(self, path: str) -> set[str]:
-        """The methods the API routes take at `path` (empty: not an API path)."""
-        methods: set[str] = set()
-        for route in self.routes():
-            if isinstance(route, Route) and route.methods and route.path_regex.match(path):
-                methods |= route.methods
-        return methods
+    def _routed(self, scope: Scope) -> bool:
+        """Whether a route (not the dashboard's catch-all mount) takes this method here."""
+        return any(
+            r.matches(scope)[0] == Match.FULL for r in self.routes() if not isinstance(r, Mount)
+        )
 
-    async def _head_or_options(
+    def _methods(self, scope: Scope) -> set[str]:
+        """The methods the routes take at this path (empty: no route's path). Needed only for
+        a request no route takes as it is: the common case costs one match."""
+        return {m for m in ROUTE_METHODS if self._routed({**scope, "method": m})}
+
+    async def _other_method(
         self, scope: Scope, receive: Receive, send: Send, allowed: set[str]
     ) -> None:
         allow = sorted(allowed | ({"HEAD"} if "GET" in allowed else set()) | {"OPTIONS"})
         if scope["method"] == "OPTIONS":
             return await _answer(send, 204, None, {"Allow": ", ".join(allow)})
-        if "GET" not in allowed:
+        if scope["method"] != "HEAD" or "GET" not in allowed:
             return await _answer(
                 send, 405, {"detail": "Method Not Allowed"}, {"Allow": ", ".join(allow)}
             )

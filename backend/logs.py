@@ -33,11 +33,13 @@ def redact_tokens() -> None:
 
     def factory(*args: Any, **kwargs: Any) -> logging.LogRecord:
         record = base(*args, **kwargs)
-        record.msg = _clean(record.msg)
-        if isinstance(record.args, tuple):
+        if isinstance(record.args, tuple):  # arguments one by one: formatters may need them
             record.args = tuple(_clean(a) for a in record.args)
         elif isinstance(record.args, dict):
             record.args = {k: _clean(v) for k, v in record.args.items()}
+        if isinstance(record.msg, str) and "token=" in record.msg.lower():
+            # `?token=%s`: the value is only there once formatted, so format, then redact
+            record.msg, record.args = redact(record.getMessage()), ()
         return record
 
     factory.redacts_tokens = True  # type: ignore[attr-defined]

@@ -6,7 +6,6 @@ from __future__ import annotations
 import hashlib
 import json
 import math
-import re
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any, Final
@@ -20,11 +19,12 @@ from agent.presets import PRESETS
 from agent.spec import ControllerSpec
 from backend.schemas import ExperimentCreate
 from backend.store import PeriodRow
+from lab.cli_errors import FIELD_MESSAGE
 from lab.indicators import indicator_ranges, out_of_range
 from lab.spec import ExperimentSpec, trial_seed
 from sim.spec import WORLD_PRESETS, WorldSpec, world_preset
 
-_FIELD_MSG = re.compile(r"^(?:Value error, )?([A-Za-z_]\w*)(\[\d+\])?: (.+)$", re.S)
+_FIELD_MSG = FIELD_MESSAGE
 
 
 def _error(loc: Sequence[str | int], msg: str, kind: str = "value_error") -> dict[str, Any]:

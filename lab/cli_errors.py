@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 import sys
 from typing import Final, NoReturn
 
@@ -18,10 +19,20 @@ def fail(message: str) -> NoReturn:
     raise typer.Exit(USAGE_ERROR)
 
 
+FIELD_MESSAGE: Final = re.compile(r"^(?:Value error, )?([A-Za-z_]\w*)(\[\d+\])?: (.+)$", re.S)
+"""A model validator's 'field: problem' (or 'field[i]: problem') message: it names the field."""
+
+
 def validation_message(e: ValidationError) -> str:
-    """pydantic's errors as 'field.path: problem; …' on one line."""
+    """pydantic's errors as 'field.path: problem; …' on one line; a model validator's
+    'field: problem' extends the path by its field."""
     parts = []
     for item in e.errors():
-        loc = ".".join(str(x) for x in item["loc"]) or "spec"
-        parts.append(f"{loc}: {item['msg']}")
+        path = ".".join(str(x) for x in item["loc"])
+        msg = item["msg"]
+        m = FIELD_MESSAGE.match(msg)
+        if m and item["type"] == "value_error":
+            path = ".".join(p for p in (path, m[1] + (m[2] or "")) if p)
+            msg = m[3]
+        parts.append(f"{path or 'spec'}: {msg}")
     return "; ".join(parts)

@@ -10,10 +10,8 @@ import copy
 import gzip
 import json
 import os
-import socket
 import subprocess
 import sys
-import threading
 import time
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
@@ -22,14 +20,13 @@ from typing import Any
 
 import numpy as np
 import pytest
-import uvicorn
 from typer.testing import CliRunner
 
 from backend.executors import LocalExecutor
 from backend.main import create_app
 from backend.services import Services
 from lab.spec import ExperimentSpec
-from tests.backend.helpers import Api, add_token, make_settings
+from tests.backend.helpers import Api, add_token, free_port, make_settings, uvicorn_server
 
 Doc = dict[str, Any]
 TRIALS, STEPS, PERIOD, SEED = 3, 2000, 1000, 11
@@ -284,38 +281,16 @@ class Live:
     services: Services
 
 
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
-
-
 @pytest.fixture
 def live(tmp_path: Path, executor: LocalExecutor) -> Iterator[Live]:
     """The real app under uvicorn on a free port (dispatcher paused: nothing to run)."""
     settings = make_settings(f"sqlite:///{tmp_path / 'alec.db'}", tmp_path)
     services = Services(settings, executor=executor, paused=True)
     services.start()
-    port = _free_port()
-    server = uvicorn.Server(
-        uvicorn.Config(
-            create_app(settings, services=services),
-            host="127.0.0.1",
-            port=port,
-            log_level="warning",
-        )
-    )
-    thread = threading.Thread(target=server.run, name="uvicorn", daemon=True)
-    thread.start()
     try:
-        deadline = time.monotonic() + 30
-        while not server.started:
-            assert thread.is_alive() and time.monotonic() < deadline, "uvicorn did not start"
-            time.sleep(0.05)
-        yield Live(f"http://127.0.0.1:{port}", add_token(services.store, "submit"), services)
+        with uvicorn_server(create_app(settings, services=services)) as port:
+            yield Live(f"http://127.0.0.1:{port}", add_token(services.store, "submit"), services)
     finally:
-        server.should_exit = True
-        thread.join(timeout=30)
         services.stop()
 
 
@@ -393,7 +368,7 @@ def test_alec_import_bad_input_exits_2_with_one_line(live: Live, doc: Doc, tmp_p
     assert live.services.store.list_experiments(limit=1, offset=0)[1] == 0
 
     good = write(tmp_path / "good.json", doc)
-    nobody = f"http://127.0.0.1:{_free_port()}"
+    nobody = f"http://127.0.0.1:{free_port()}"
     one_line_error(
         alec("import", good, "--server", nobody, "--token", live.token),
         f"cannot reach the ALEC Lab server at {nobody}",
