@@ -410,9 +410,12 @@ def test_an_unrunnable_experiment_fails_and_the_scheduler_never_raises(
         _store_spec_text(api, int(bad["id"]), json.dumps({"controller": {}, "gone": 1}))
         good = api.create({"preset": "random", **SMALL})
         dispatcher.paused = False
-        failed = api.wait(bad["id"])
-        assert failed["status"] == "failed"
-        assert "gone" in str(failed["error"]) and "does not validate" in str(failed["error"])
+        deadline = time.monotonic() + 60
+        while (rec := api.services.store.get_experiment(int(bad["id"]))).status == "queued":
+            assert time.monotonic() < deadline, "the unrunnable experiment stayed queued"
+            time.sleep(0.1)
+        assert rec.status == "failed"
+        assert rec.error and "gone" in rec.error and "does not validate" in rec.error
         assert api.wait(good["id"])["status"] == "completed"
     assert not [r for r in caplog.records if r.name == "alec.dispatcher"], caplog.text
 
