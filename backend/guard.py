@@ -30,6 +30,9 @@ from backend.validation import message
 
 MAX_JSON_DEPTH: Final = 64
 """Deepest JSON nesting a body may have (a full experiment spec is 5 levels deep)."""
+MAX_INT_DIGITS: Final = 100
+"""Longest integer a body may hold (no field takes more than 19 digits; Python refuses to
+convert more than 4300)."""
 IMPORT_PATH: Final = "/api/experiments/import"
 OPEN_POSTS: Final = ("/api/compare",)
 """POST routes that are reads: open without a token while on loopback (as `deps.require_read`)."""
@@ -74,6 +77,17 @@ def _non_finite_float(text: str) -> float | _NonFinite:
     return value if math.isfinite(value) else _NonFinite(text)
 
 
+class _HugeInt:
+    """What the JSON parser returns for an integer too long to convert (and to be any field)."""
+
+    def __init__(self, text: str) -> None:
+        self.digits = len(text.lstrip("-"))
+
+
+def _bounded_int(text: str) -> int | _HugeInt:
+    return int(text) if len(text) <= MAX_INT_DIGITS else _HugeInt(text)
+
+
 def json_problem(body: bytes) -> dict[str, Any] | None:
     """What is wrong with a JSON body, as a 422 answer, or None."""
     try:
@@ -81,7 +95,9 @@ def json_problem(body: bytes) -> dict[str, Any] | None:
     except UnicodeDecodeError as exc:
         return _problem(["body"], f"not UTF-8 text (byte {exc.start})")
     try:
-        doc = json.loads(text, parse_constant=_NonFinite, parse_float=_non_finite_float)
+        doc = json.loads(
+            text, parse_constant=_NonFinite, parse_float=_non_finite_float, parse_int=_bounded_int
+        )
     except RecursionError:
         return _problem(["body"], f"JSON nested deeper than {MAX_JSON_DEPTH} levels")
     except ValueError as exc:  # JSONDecodeError, or an integer of more than 4300 digits
@@ -93,6 +109,8 @@ def json_problem(body: bytes) -> dict[str, Any] | None:
             return _problem(["body"], f"JSON nested deeper than {MAX_JSON_DEPTH} levels")
         if isinstance(value, _NonFinite):
             return _problem(loc, f"not a finite number ({value.text})")
+        if isinstance(value, _HugeInt):
+            return _problem(loc, f"integer too large ({value.digits} digits)")
         if isinstance(value, dict):
             stack += [(v, [*loc, k]) for k, v in value.items()]
         elif isinstance(value, list):

@@ -22,7 +22,7 @@ from backend.store import PeriodRow
 from lab.cli_errors import FIELD_MESSAGE
 from lab.indicators import indicator_ranges, out_of_range
 from lab.spec import ExperimentSpec, trial_seed
-from sim.spec import WORLD_PRESETS, WorldSpec, world_preset
+from sim.spec import WORLD_PRESETS, WorldSpec, storable_text, world_preset
 
 _FIELD_MSG = FIELD_MESSAGE
 
@@ -265,8 +265,11 @@ def _check_header(doc: Mapping[str, Any], spec: ExperimentSpec, problems: _Probl
                 problems.missing([field])
         elif not isinstance(value, str) or not 1 <= len(value) <= TEXT_LIMIT:
             problems.add([field], f"expected a string of 1 to {TEXT_LIMIT} characters")
-        elif "\x00" in value:
-            problems.add([field], "must not contain NUL characters")
+        else:
+            try:
+                storable_text(value)
+            except ValueError as exc:
+                problems.add([field], str(exc))
     expected = {
         "seed": spec.seed,
         "steps": spec.steps,

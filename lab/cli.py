@@ -38,11 +38,15 @@ out = Console()
 
 def _read_json(path: Path, what: str) -> Any:
     try:
-        return json.loads(path.read_text())
+        return json.loads(path.read_text(encoding="utf-8"))
     except FileNotFoundError:
         fail(f"{what}: no such file {path}")
+    except UnicodeDecodeError as e:
+        fail(f"{what}: {path} is not UTF-8 text ({e.reason} at byte {e.start})")
     except json.JSONDecodeError as e:
         fail(f"{what}: {path} is not valid JSON ({e.msg} at line {e.lineno})")
+    except RecursionError:
+        fail(f"{what}: {path} is JSON nested too deeply")
 
 
 def load_controller(controller: str | None, spec: Path | None) -> ControllerSpec:

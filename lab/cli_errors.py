@@ -24,11 +24,12 @@ FIELD_MESSAGE: Final = re.compile(r"^(?:Value error, )?([A-Za-z_]\w*)(\[\d+\])?:
 
 
 def validation_message(e: ValidationError) -> str:
-    """pydantic's errors as 'field.path: problem; …' on one line; a model validator's
-    'field: problem' extends the path by its field."""
+    """pydantic's errors as 'field.path[i]: problem; …' on one line (paths written as the API
+    writes them); a model validator's 'field: problem' extends the path by its field."""
     parts = []
     for item in e.errors():
-        path = ".".join(str(x) for x in item["loc"])
+        path = "".join(f"[{x}]" if isinstance(x, int) else f".{x}" for x in item["loc"])
+        path = path.removeprefix(".")
         msg = item["msg"]
         m = FIELD_MESSAGE.match(msg)
         if m and item["type"] == "value_error":

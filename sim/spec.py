@@ -35,14 +35,18 @@ SPEC_CONFIG: Final = ConfigDict(
 wherever a float is taken (one NaN in a stored spec used to break every list page)."""
 
 
-def _no_nul(text: str) -> str:
+def storable_text(text: str) -> str:
+    """`text` if every database can store it: no NUL and no unpaired surrogate (JSON's "\\ud800"),
+    neither of which PostgreSQL's UTF-8 text can hold; else a ValueError saying which."""
     if "\x00" in text:
         raise ValueError("must not contain NUL characters")
+    if any("\ud800" <= c <= "\udfff" for c in text):
+        raise ValueError("must not contain unpaired UTF-16 surrogates")
     return text
 
 
-Name = Annotated[str, Field(max_length=MAX_NAME), AfterValidator(_no_nul)]
-"""A label: at most MAX_NAME characters, no NUL (PostgreSQL text cannot hold one)."""
+Name = Annotated[str, Field(max_length=MAX_NAME), AfterValidator(storable_text)]
+"""A label: at most MAX_NAME characters, storable by SQLite and PostgreSQL alike."""
 
 
 def reject_loose_ints(cls: type[BaseModel], data: Any) -> Any:

@@ -56,6 +56,7 @@ from backend.schemas import (
 from backend.services import code_version
 from backend.store import TERMINAL, ExperimentRecord, Store
 from backend.validation import build_spec, results_document
+from sim.spec import storable_text
 
 router = APIRouter(prefix="/api/experiments", tags=["experiments"])
 
@@ -181,10 +182,12 @@ def import_experiment(
     0…trials−1 with their derived seeds and every period with finite indicators; a bad
     document is a 422 naming the field and stores nothing. Importing the same document again
     answers 200 with the experiment it made."""
-    if name is not None and "\x00" in name:
+    try:
+        storable_text(name or "")
+    except ValueError as exc:
         raise RequestValidationError(
-            [{"type": "value_error", "loc": ["query", "name"], "msg": "must not contain NUL"}]
-        )
+            [{"type": "value_error", "loc": ["query", "name"], "msg": str(exc)}]
+        ) from None
     doc = results_document(document)
     rec, created = dispatcher.import_results(
         doc.spec,
