@@ -254,8 +254,9 @@ class WorldSpec(Frozen):
             if not (0 <= s.x <= self.width_mm and 0 <= s.y <= self.height_mm):
                 raise ValueError(f"sources[{i}]: lies outside the arena")
         radius = self.robot.radius_mm
-        if self.width_mm <= 2 * radius or self.height_mm <= 2 * radius:
-            raise ValueError("width_mm and height_mm must exceed the robot diameter")
+        for side in ("width_mm", "height_mm"):
+            if getattr(self, side) <= 2 * radius:
+                raise ValueError(f"{side}: must exceed the robot diameter ({2 * radius} mm)")
         if self.start_pose is not None:
             x, y, _ = self.start_pose
             if not (radius <= x <= w - radius and radius <= y <= h - radius):

@@ -27,7 +27,8 @@ def results_doc(
     reinforcement: bool = True,
     seed: int = 0,
 ) -> dict[str, Any]:
-    """A document in the `alec run --out` format; `shift` moves energy and reinforcement."""
+    """A document in the `alec run --out` format; `shift` moves energy and reinforcement (keep
+    energy within 0–1: report and compare refuse indicators outside their ranges)."""
     rng = np.random.default_rng(seed)
     records = []
     for i in range(trials):
@@ -72,7 +73,7 @@ def app() -> typer.Typer:
 def pair(tmp_path: Path) -> tuple[Path, Path]:
     return (
         write(tmp_path / "ebii.json", results_doc("ebii", seed=1)),
-        write(tmp_path / "alec.json", results_doc("alec-ii", shift=0.5, seed=2)),
+        write(tmp_path / "alec.json", results_doc("alec-ii", shift=0.2, seed=2)),
     )
 
 
