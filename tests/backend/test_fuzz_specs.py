@@ -33,6 +33,10 @@ Json = Any
 CONTROLLERS = [p.spec.model_dump(mode="json") for p in PRESETS.values()]
 WORLDS = [f().model_dump(mode="json") for f in WORLD_PRESETS.values()]
 
+NASTY_TEXT = st.one_of(
+    st.text(max_size=8),
+    st.sampled_from(["\x00", "a\x00b", "\ud800", "x" * 201, "x" * 200, "🤖 robot", "", "I"]),
+)
 NASTY = st.one_of(
     st.floats(allow_nan=True, allow_infinity=True),
     st.sampled_from([math.nan, math.inf, -math.inf, 1e300, -1e300, 1e-300, 0.0, -0.0]),
@@ -40,8 +44,7 @@ NASTY = st.one_of(
     st.sampled_from([0, 1, -1, 2**31, 2**63, 10**7]),
     st.booleans(),
     st.none(),
-    st.text(max_size=8),
-    st.sampled_from(["\x00", "a\x00b", "\ud800", "x" * 201, "🤖 robot", "", "eb", "I"]),
+    NASTY_TEXT,
     st.lists(st.integers(min_value=-5, max_value=5), max_size=4),
     st.dictionaries(st.sampled_from(["x", "y", "bogus"]), st.integers(), max_size=2),
 )
@@ -71,6 +74,8 @@ def _near(value: Any) -> st.SearchStrategy[Any]:
 def mutated(draw: st.DrawFn, bases: list[Json]) -> Json:
     """A base document with a few values replaced, deleted, grown or added."""
     data = copy.deepcopy(draw(st.sampled_from(bases)))
+    if draw(st.booleans()):  # the one free text of a spec: its name
+        data["name"] = draw(NASTY_TEXT)
     for _ in range(draw(st.integers(min_value=0, max_value=4))):
         paths = _paths(data)
         if not paths:
@@ -118,6 +123,24 @@ def _finite_json(value: Json) -> bool:
     return True
 
 
+def _texts(value: Json) -> Iterator[str]:
+    if isinstance(value, str):
+        yield value
+    elif isinstance(value, dict):
+        for v in value.values():
+            yield from _texts(v)
+    elif isinstance(value, list):
+        for v in value:
+            yield from _texts(v)
+
+
+def _storable(text: str) -> bool:
+    """What SQLite and PostgreSQL both store: no NUL, no lone surrogate, at most 200 chars."""
+    return (
+        len(text) <= 200 and "\x00" not in text and not any("\ud800" <= c <= "\udfff" for c in text)
+    )
+
+
 @pytest.mark.parametrize("model", list(MODELS))
 def test_every_spec_model_refuses_naming_a_field_or_round_trips(model: str) -> None:
     cls, strategy = MODELS[model]
@@ -134,7 +157,7 @@ def test_every_spec_model_refuses_naming_a_field_or_round_trips(model: str) -> N
         dumped = spec.model_dump(mode="json")
         assert _finite_json(dumped)
         assert cls.model_validate_json(json.dumps(dumped)) == spec
-        assert "\x00" not in json.dumps(dumped, ensure_ascii=False)
+        assert all(_storable(t) for t in _texts(dumped)), dumped
 
     check()
 
