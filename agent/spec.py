@@ -39,8 +39,6 @@ earlier one."""
 Unit = Annotated[float, Field(ge=0, le=1)]
 Coefficient = Annotated[float, Field(ge=-10, le=10)]
 """A c_t(s_h) of Table 1 (±1 and ±0.4 in the paper); the bound keeps φ's range finite."""
-Threshold = Annotated[float, Field(ge=-100, le=100)]
-"""A rule-system threshold of Eq. 5–7 (the paper's are 0.2, 2 and 1)."""
 
 
 class Frozen(BaseModel):
@@ -310,11 +308,11 @@ class CognitiveSpec(Frozen):
     """False disables rule acquisition (only-emotional ≡ EBII)."""
     max_rules: Annotated[int, Field(ge=1, le=10_000)] = 100
     """[PAPER §5.2] at most this many rules; the least recently used is deleted first."""
-    t_success: Threshold = 0.2
+    t_success: float = 0.2
     """[PAPER §5.2] T_success of Eq. 5 (version I)."""
-    t_expand: Threshold = 2.0
+    t_expand: float = 2.0
     """[PAPER §5.2] T_expand of Eq. 6."""
-    t_shrink: Threshold = 1.0
+    t_shrink: float = 1.0
     """[PAPER §5.2] T_shrink of Eq. 7."""
     rule_bonus: Annotated[float, Field(ge=0, le=100)] = 1.0
     """[PAPER §4.2.1] added to the Q-value of each behaviour a matching rule suggests."""

@@ -1,5 +1,6 @@
 """Property-based tests of the whole OpenAPI surface (schemathesis, ASGI transport, bounded
-examples): no 5xx anywhere, responses conform to the documented schemas and status codes."""
+examples with a fixed seed, a submit token): no 5xx anywhere, responses conform to the
+documented schemas and status codes (every status a route answers is documented)."""
 
 from __future__ import annotations
 
@@ -49,7 +50,7 @@ def test_no_server_errors(tmp_path: Path, executor: LocalExecutor) -> None:
     services.start()
     try:
         _seed(services)
-        headers = {"Authorization": f"Bearer {add_token(services.store, 'admin')}"}
+        headers = {"Authorization": f"Bearer {add_token(services.store, 'submit')}"}
         schema = schemathesis.openapi.from_asgi(
             "/openapi.json", create_app(cfg, services=services), config=CONFIG
         )
@@ -75,7 +76,9 @@ def test_no_server_errors(tmp_path: Path, executor: LocalExecutor) -> None:
             try:
                 run()
             except Exception as exc:  # collect every operation's problems, then fail once
-                failures.append(f"{op.method.upper()} {op.path}: {exc}")
+                subs = getattr(exc, "exceptions", ())  # Hypothesis groups what it found
+                detail = "\n".join(f"{type(e).__name__}: {e}" for e in subs) or str(exc)
+                failures.append(f"{op.method.upper()} {op.path}: {detail}")
         assert operations >= 12
         assert not failures, "\n\n".join(failures)
     finally:

@@ -65,7 +65,8 @@ def results_doc(
         for j in range(periods):
             row: dict[str, Any] = {
                 "period": j,
-                "energy": float(level + 0.02 * j + 0.05 * rng.standard_normal()),
+                # a fraction: report refuses energies outside 0-1 (lab.indicators)
+                "energy": float(np.clip(level + 0.02 * j + 0.05 * rng.standard_normal(), 0, 1)),
                 "distance": float(1.6 + 0.1 * rng.standard_normal()),
                 "distance_mm": 320.0,
                 "collisions": float(abs(1.0 + 0.3 * rng.standard_normal())),
