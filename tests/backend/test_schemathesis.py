@@ -28,6 +28,8 @@ CONFIG = schemathesis.Config.from_dict(
         }
     }
 )
+CALL_TIMEOUT_S = 60.0
+"""A compare of experiment 1 with itself at the paper's 100,000 permutations takes ~10 s here."""
 STREAMS = {"/api/events", "/api/experiments/{experiment_id}/events"}  # endless by design
 
 
@@ -71,7 +73,9 @@ def test_no_server_errors(tmp_path: Path, executor: LocalExecutor) -> None:
                 suppress_health_check=list(HealthCheck),
             )
             def run(case: schemathesis.Case) -> None:
-                case.call_and_validate(headers=headers, additional_checks=[not_a_server_error])
+                case.call_and_validate(
+                    headers=headers, additional_checks=[not_a_server_error], timeout=CALL_TIMEOUT_S
+                )
 
             try:
                 run()

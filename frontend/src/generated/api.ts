@@ -1285,6 +1285,12 @@ export interface components {
             error: string | null;
             /** @description The full, immutable experiment spec. */
             spec: components["schemas"]["ExperimentSpec"];
+            /**
+             * Spec Problem
+             * @description Set when the stored spec does not validate with this code version (it was stored by
+             *     another one): what is wrong; the fields named show their defaults in `spec`.
+             */
+            spec_problem?: string | null;
         };
         /**
          * ExperimentSpec
@@ -2529,6 +2535,15 @@ export interface operations {
                     "application/json": components["schemas"]["Message"];
                 };
             };
+            /** @description The body exceeds ALEC_MAX_BODY_BYTES (imports: ALEC_MAX_IMPORT_BYTES). */
+            413: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
             /** @description Invalid input; names the field. */
             422: {
                 headers: {
@@ -2587,6 +2602,15 @@ export interface operations {
             };
             /** @description The token's role does not allow this. */
             403: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description The body exceeds ALEC_MAX_BODY_BYTES (imports: ALEC_MAX_IMPORT_BYTES). */
+            413: {
                 headers: {
                     [name: string]: unknown;
                 };
@@ -2701,13 +2725,22 @@ export interface operations {
                     "application/json": components["schemas"]["Message"];
                 };
             };
-            /** @description Validation Error */
+            /** @description The body exceeds ALEC_MAX_BODY_BYTES (imports: ALEC_MAX_IMPORT_BYTES). */
+            413: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description Invalid input; names the field. */
             422: {
                 headers: {
                     [name: string]: unknown;
                 };
                 content: {
-                    "application/json": components["schemas"]["HTTPValidationError"];
+                    "application/json": components["schemas"]["ValidationProblem"];
                 };
             };
         };
@@ -3113,13 +3146,22 @@ export interface operations {
                     "application/json": components["schemas"]["Message"];
                 };
             };
-            /** @description Validation Error */
+            /** @description The body exceeds ALEC_MAX_BODY_BYTES (imports: ALEC_MAX_IMPORT_BYTES). */
+            413: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description Invalid input; names the field. */
             422: {
                 headers: {
                     [name: string]: unknown;
                 };
                 content: {
-                    "application/json": components["schemas"]["HTTPValidationError"];
+                    "application/json": components["schemas"]["ValidationProblem"];
                 };
             };
         };
@@ -3293,6 +3335,15 @@ export interface operations {
                     "application/json": components["schemas"]["Message"];
                 };
             };
+            /** @description The body exceeds ALEC_MAX_BODY_BYTES (imports: ALEC_MAX_IMPORT_BYTES). */
+            413: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
             /** @description Invalid input; names the field. */
             422: {
                 headers: {
@@ -3428,6 +3479,15 @@ export interface operations {
                 };
                 content: {
                     "text/plain": unknown;
+                };
+            };
+            /** @description Missing or invalid API token. */
+            401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
                 };
             };
         };
