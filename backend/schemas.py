@@ -441,7 +441,7 @@ class CompareRequest(BaseModel):
     )
 
     experiments: Annotated[
-        list[Annotated[int, Field(ge=1, le=2**62, strict=True)]], Field(min_length=2, max_length=2)
+        list[Annotated[int, Field(ge=1, strict=True)]], Field(min_length=2, max_length=2)
     ]
     """The two experiment ids (A, B)."""
     indicator: Annotated[str | None, Field(max_length=100, examples=["energy"])] = None

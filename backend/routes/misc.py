@@ -26,6 +26,8 @@ from backend.services import code_version
 from lab import stats as lab_stats
 
 api = APIRouter(prefix="/api", tags=["service"])
+MAX_EXPERIMENT_ID = 2**62
+"""The largest experiment id a path takes (`backend.deps.ExperimentId`)."""
 root = APIRouter(tags=["service"])
 
 
@@ -50,7 +52,8 @@ def compare(body: CompareRequest, store: StoreDep, _read: ReadAccess) -> Compare
     a_id, b_id = body.experiments
     mats = []
     for exp_id in (a_id, b_id):
-        rec = store.get_experiment(exp_id)
+        # ids beyond the path's bound (a BIGINT on PostgreSQL) name no experiment
+        rec = store.get_experiment(exp_id) if exp_id <= MAX_EXPERIMENT_ID else None
         if rec is None:
             raise HTTPException(status.HTTP_404_NOT_FOUND, f"experiment {exp_id} not found")
         spec = rec.layout()

@@ -283,6 +283,7 @@ def read_cases() -> dict[str, Case]:
         "compare-text": Case("", 422, "experiments", {"experiments": [1, "x"]},
                              path="/api/compare"),
         "compare-missing": Case("", 404, None, {"experiments": [1, 99999]}, path="/api/compare"),
+        "compare-huge-id": Case("", 404, None, {"experiments": [1, 2**70]}, path="/api/compare"),
         "compare-permutations": Case("", 422, "permutations",
                                      {"experiments": [1, 1], "permutations": 0},
                                      path="/api/compare"),
