@@ -102,3 +102,18 @@ def uvicorn_server(app: FastAPI, **config: object) -> Iterator[int]:
     finally:
         server.should_exit = True
         thread.join(timeout=30)
+
+
+@contextmanager
+def live_service(
+    tmp_path: Path, executor: Executor, **config: object
+) -> Iterator[tuple[Services, int]]:
+    """The service on a fresh SQLite file (dispatcher paused) under uvicorn: (services, port)."""
+    settings = make_settings(f"sqlite:///{tmp_path / 'alec.db'}", tmp_path)
+    services = Services(settings, executor=executor, paused=True)
+    services.start()
+    try:
+        with uvicorn_server(create_app(settings, services=services), **config) as port:
+            yield services, port
+    finally:
+        services.stop()

@@ -20,9 +20,7 @@ import pytest
 from typer.testing import CliRunner
 
 from backend.executors import LocalExecutor
-from backend.main import create_app
-from backend.services import Services
-from tests.backend.helpers import Api, add_token, make_settings, start_api, uvicorn_server
+from tests.backend.helpers import Api, add_token, live_service, make_settings, start_api
 
 SMALL: dict[str, Any] = {"trials": 1, "steps": 1000, "period": 500}
 BRICK = {"x0": 0, "y0": 0, "x1": 1, "y1": 1}
@@ -449,26 +447,18 @@ def test_the_corpus_through_the_cli(
 ) -> None:
     from lab.cli import app
 
-    settings = make_settings(f"sqlite:///{tmp_path / 'alec.db'}", tmp_path)
-    services = Services(settings, executor=executor, paused=True)
-    services.start()
-    try:
+    with live_service(tmp_path, executor) as (services, port):
         token = add_token(services.store, "submit")
-        with uvicorn_server(create_app(settings, services=services)) as port:
-            server, wrong = f"http://127.0.0.1:{port}", []
-            for name, case in corpus(results_doc).items():
-                if case.cli is None:
-                    continue
-                args = cli_args(case, tmp_path, server)
-                env = {"COLUMNS": "200", "ALEC_TOKEN": token}
-                result = CliRunner().invoke(app, args, env=env)
-                lines = result.stderr.strip().splitlines()
-                want = cli_field(case)
-                if result.exit_code != 2 or len(lines) != 1 or want not in lines[0]:
-                    wrong.append(
-                        f"{name}: exit {result.exit_code}, want 2 naming {want!r}: {lines}"
-                    )
+        server, wrong = f"http://127.0.0.1:{port}", []
+        for name, case in corpus(results_doc).items():
+            if case.cli is None:
+                continue
+            args = cli_args(case, tmp_path, server)
+            env = {"COLUMNS": "200", "ALEC_TOKEN": token}
+            result = CliRunner().invoke(app, args, env=env)
+            lines = result.stderr.strip().splitlines()
+            want = cli_field(case)
+            if result.exit_code != 2 or len(lines) != 1 or want not in lines[0]:
+                wrong.append(f"{name}: exit {result.exit_code}, want 2 naming {want!r}: {lines}")
         assert not wrong, "\n".join(wrong)
         assert services.store.list_experiments(limit=1, offset=0)[1] == 0  # nothing stored
-    finally:
-        services.stop()

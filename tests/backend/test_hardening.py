@@ -25,7 +25,7 @@ from backend.models import Experiment
 from backend.services import Services
 from backend.settings import Settings
 from lab.spec import ExperimentSpec
-from tests.backend.helpers import Api, add_token, make_settings, start_api, uvicorn_server
+from tests.backend.helpers import Api, add_token, live_service, make_settings, start_api
 
 SMALL: dict[str, Any] = {"trials": 1, "steps": 1000, "period": 500}
 BRICK = {"x0": 0, "y0": 0, "x1": 1, "y1": 1}
@@ -173,23 +173,17 @@ def _raw(port: int, head: str, timeout: float = 5.0) -> str:
 def test_writes_check_the_token_before_reading_and_limit_the_body(
     tmp_path: Path, executor: LocalExecutor
 ) -> None:
-    settings = make_settings(f"sqlite:///{tmp_path / 'alec.db'}", tmp_path)
-    services = Services(settings, executor=executor, paused=True)
-    services.start()
-    try:
+    with live_service(tmp_path, executor) as (services, port):
         token = add_token(services.store, "submit")
-        with uvicorn_server(create_app(settings, services=services)) as port:
-            head = (
-                "POST /api/experiments HTTP/1.1\r\nHost: 127.0.0.1\r\n"
-                "Content-Type: application/json\r\nContent-Length: 300000000\r\n"
-            )
-            started = time.monotonic()
-            assert " 401 " in _raw(port, head + "\r\n")
-            auth = f"Authorization: Bearer {token}\r\n"
-            assert " 413 " in _raw(port, head + auth + "\r\n")
-            assert time.monotonic() - started < 5
-    finally:
-        services.stop()
+        head = (
+            "POST /api/experiments HTTP/1.1\r\nHost: 127.0.0.1\r\n"
+            "Content-Type: application/json\r\nContent-Length: 300000000\r\n"
+        )
+        started = time.monotonic()
+        assert " 401 " in _raw(port, head + "\r\n")
+        auth = f"Authorization: Bearer {token}\r\n"
+        assert " 413 " in _raw(port, head + auth + "\r\n")
+        assert time.monotonic() - started < 5
 
 
 def test_a_streamed_body_over_the_limit_is_413(paused_api: Api) -> None:
@@ -316,13 +310,10 @@ class _Lines(logging.Handler):
 
 
 def test_token_query_values_never_reach_the_logs(tmp_path: Path, executor: LocalExecutor) -> None:
-    settings = make_settings(f"sqlite:///{tmp_path / 'alec.db'}", tmp_path)
-    services = Services(settings, executor=executor, paused=True)
-    services.start()
     lines = _Lines()
     loggers = [logging.getLogger(n) for n in ("uvicorn.access", "alec.test")]
     try:
-        with uvicorn_server(create_app(settings, services=services), log_level="info") as port:
+        with live_service(tmp_path, executor, log_level="info") as (_services, port):
             for logger in loggers:
                 logger.addHandler(lines)
             import httpx
@@ -334,7 +325,6 @@ def test_token_query_values_never_reach_the_logs(tmp_path: Path, executor: Local
     finally:
         for logger in loggers:
             logger.removeHandler(lines)
-        services.stop()
     text = "\n".join(lines.lines)
     assert "/api/presets?token=[redacted]&x=1" in text, text
     assert "SECRET" not in text, text

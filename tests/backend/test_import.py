@@ -23,10 +23,9 @@ import pytest
 from typer.testing import CliRunner
 
 from backend.executors import LocalExecutor
-from backend.main import create_app
 from backend.services import Services
 from lab.spec import ExperimentSpec
-from tests.backend.helpers import Api, add_token, free_port, make_settings, uvicorn_server
+from tests.backend.helpers import Api, add_token, free_port, live_service
 
 Doc = dict[str, Any]
 TRIALS, STEPS, PERIOD, SEED = 3, 2000, 1000, 11
@@ -284,14 +283,8 @@ class Live:
 @pytest.fixture
 def live(tmp_path: Path, executor: LocalExecutor) -> Iterator[Live]:
     """The real app under uvicorn on a free port (dispatcher paused: nothing to run)."""
-    settings = make_settings(f"sqlite:///{tmp_path / 'alec.db'}", tmp_path)
-    services = Services(settings, executor=executor, paused=True)
-    services.start()
-    try:
-        with uvicorn_server(create_app(settings, services=services)) as port:
-            yield Live(f"http://127.0.0.1:{port}", add_token(services.store, "submit"), services)
-    finally:
-        services.stop()
+    with live_service(tmp_path, executor) as (services, port):
+        yield Live(f"http://127.0.0.1:{port}", add_token(services.store, "submit"), services)
 
 
 def alec(*args: str | Path, env: dict[str, str] | None = None) -> Any:
