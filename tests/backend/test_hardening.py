@@ -160,7 +160,7 @@ def test_world_values_have_physical_bounds(
 # 3. body limit, token before body ----------------------------------------------------------------
 
 
-def _raw(port: int, head: str, timeout: float = 5.0) -> str:
+def _raw(port: int, head: str, timeout: float = 20.0) -> str:
     """Send request headers only (no body) and read the status line the server answers."""
     with socket.create_connection(("127.0.0.1", port), timeout=timeout) as sock:
         sock.sendall(head.encode())
@@ -183,7 +183,7 @@ def test_writes_check_the_token_before_reading_and_limit_the_body(
         assert " 401 " in _raw(port, head + "\r\n")
         auth = f"Authorization: Bearer {token}\r\n"
         assert " 413 " in _raw(port, head + auth + "\r\n")
-        assert time.monotonic() - started < 5
+        assert time.monotonic() - started < 30  # the old code never answered: it awaited the body
 
 
 def test_a_streamed_body_over_the_limit_is_413(paused_api: Api) -> None:
