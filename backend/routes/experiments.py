@@ -9,6 +9,7 @@ from typing import Annotated, Any
 
 import anyio
 from fastapi import APIRouter, Body, Header, HTTPException, Path, Query, Request, Response, status
+from fastapi.exceptions import RequestValidationError
 from fastapi.sse import EventSourceResponse, ServerSentEvent
 from pydantic import ValidationError
 
@@ -30,6 +31,7 @@ from backend.routes.common import (
     R403,
     R404,
     R409,
+    R413,
     R422,
     R503,
     dumps,
@@ -56,6 +58,7 @@ from backend.schemas import (
 from backend.services import code_version
 from backend.store import TERMINAL, ExperimentRecord, Store, TrialRecord
 from backend.validation import build_spec, results_document
+from sim.spec import storable_text
 
 router = APIRouter(prefix="/api/experiments", tags=["experiments"])
 
@@ -76,6 +79,7 @@ TrialIndex = Annotated[int, Path(ge=0, le=2**31, description="Trial index (0-bas
         **R401,
         **R403,
         **R409,
+        **R413,
         **R422,
     },
 )
@@ -149,6 +153,7 @@ _IMPORT_EXAMPLE: dict[str, Any] = {  # (OpenAPI drops nulls from examples)
         201: {"description": "Stored a new, completed experiment."},
         **R401,
         **R403,
+        **R413,
         **R422,
     },
 )
@@ -179,6 +184,12 @@ def import_experiment(
     0…trials−1 with their derived seeds and every period with finite indicators; a bad
     document is a 422 naming the field and stores nothing. Importing the same document again
     answers 200 with the experiment it made."""
+    try:
+        storable_text(name or "")
+    except ValueError as exc:
+        raise RequestValidationError(
+            [{"type": "value_error", "loc": ["query", "name"], "msg": str(exc)}]
+        ) from None
     doc = results_document(document)
     rec, created = dispatcher.import_results(
         doc.spec,
@@ -458,7 +469,7 @@ def trial_rules(
 @router.post(
     "/{experiment_id}/cancel",
     response_model=ExperimentPublic,
-    responses={**R401, **R403, **R404, **R409},
+    responses={**R401, **R403, **R404, **R409, **R413, **R422},
 )
 def cancel_experiment(
     _token: SubmitToken, exp: ExperimentDep, dispatcher: DispatcherDep
@@ -476,7 +487,9 @@ def cancel_experiment(
 
 
 @router.delete(
-    "/{experiment_id}", status_code=status.HTTP_204_NO_CONTENT, responses={**R401, **R403, **R404}
+    "/{experiment_id}",
+    status_code=status.HTTP_204_NO_CONTENT,
+    responses={**R401, **R403, **R404, **R413, **R422},
 )
 def delete_experiment(
     _token: AdminToken, exp: ExperimentDep, dispatcher: DispatcherDep

@@ -11,8 +11,15 @@ from fastapi.sse import EventSourceResponse, ServerSentEvent
 
 from agent.presets import PRESETS
 from backend import analysis
-from backend.deps import CacheDep, ReadAccess, ServicesDep, StoreDep, StreamReadAccess
-from backend.routes.common import R401, R404, R422, revision
+from backend.deps import (
+    CacheDep,
+    MetricsAccess,
+    ReadAccess,
+    ServicesDep,
+    StoreDep,
+    StreamReadAccess,
+)
+from backend.routes.common import R401, R404, R413, R422, revision
 from backend.schemas import (
     CompareCheckRequest,
     CompareCheckResponse,
@@ -30,6 +37,8 @@ from backend.store import ExperimentRecord, Store
 from lab import stats as lab_stats
 
 api = APIRouter(prefix="/api", tags=["service"])
+MAX_EXPERIMENT_ID = 2**62
+"""The largest experiment id a path takes (`backend.deps.ExperimentId`)."""
 root = APIRouter(tags=["service"])
 
 
@@ -55,7 +64,8 @@ def _finite(x: float) -> float | None:
 
 
 def _experiment(store: Store, exp_id: int) -> ExperimentRecord:
-    rec = store.get_experiment(exp_id)
+    # ids beyond the path's bound (a BIGINT on PostgreSQL) name no experiment
+    rec = store.get_experiment(exp_id) if exp_id <= MAX_EXPERIMENT_ID else None
     if rec is None:
         raise HTTPException(status.HTTP_404_NOT_FOUND, f"experiment {exp_id} not found")
     return rec
@@ -93,7 +103,7 @@ def compare_check(
     return CompareCheckResponse(baseline=recs[0].id, pairs=pairs)
 
 
-@api.post("/compare", response_model=CompareResponse, responses={**R401, **R404, **R422})
+@api.post("/compare", response_model=CompareResponse, responses={**R401, **R404, **R413, **R422})
 def compare(body: CompareRequest, store: StoreDep, cache: CacheDep, _read: ReadAccess) -> Response:
     """RANOVA (permutation) and two-way ANOVA p-values of A vs B and the paper's verdict, per
     indicator, over the trials of each experiment that have every period. Experiments that
@@ -201,9 +211,12 @@ async def healthz(services: ServicesDep) -> Health:
 @root.get(
     "/metrics",
     response_class=Response,
-    responses={200: {"content": {"text/plain": {}}, "description": "Prometheus text format."}},
+    responses={
+        200: {"content": {"text/plain": {}}, "description": "Prometheus text format."},
+        **R401,
+    },
 )
-def metrics(services: ServicesDep, store: StoreDep) -> Response:
+def metrics(services: ServicesDep, store: StoreDep, _access: MetricsAccess) -> Response:
     """Prometheus metrics: experiments by status, trials running, period results written,
     trial-steps per second."""
     counts = store.status_counts()

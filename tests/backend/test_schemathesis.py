@@ -1,5 +1,6 @@
 """Property-based tests of the whole OpenAPI surface (schemathesis, ASGI transport, bounded
-examples): no 5xx anywhere, responses conform to the documented schemas and status codes."""
+examples with a fixed seed, a submit token): no 5xx anywhere, responses conform to the
+documented schemas and status codes (every status a route answers is documented)."""
 
 from __future__ import annotations
 
@@ -27,6 +28,8 @@ CONFIG = schemathesis.Config.from_dict(
         }
     }
 )
+CALL_TIMEOUT_S = 60.0
+"""A compare of experiment 1 with itself at the paper's 100,000 permutations takes ~10 s here."""
 STREAMS = {"/api/events", "/api/experiments/{experiment_id}/events"}  # endless by design
 
 
@@ -49,7 +52,7 @@ def test_no_server_errors(tmp_path: Path, executor: LocalExecutor) -> None:
     services.start()
     try:
         _seed(services)
-        headers = {"Authorization": f"Bearer {add_token(services.store, 'admin')}"}
+        headers = {"Authorization": f"Bearer {add_token(services.store, 'submit')}"}
         schema = schemathesis.openapi.from_asgi(
             "/openapi.json", create_app(cfg, services=services), config=CONFIG
         )
@@ -70,12 +73,16 @@ def test_no_server_errors(tmp_path: Path, executor: LocalExecutor) -> None:
                 suppress_health_check=list(HealthCheck),
             )
             def run(case: schemathesis.Case) -> None:
-                case.call_and_validate(headers=headers, additional_checks=[not_a_server_error])
+                case.call_and_validate(
+                    headers=headers, additional_checks=[not_a_server_error], timeout=CALL_TIMEOUT_S
+                )
 
             try:
                 run()
             except Exception as exc:  # collect every operation's problems, then fail once
-                failures.append(f"{op.method.upper()} {op.path}: {exc}")
+                subs = getattr(exc, "exceptions", ())  # Hypothesis groups what it found
+                detail = "\n".join(f"{type(e).__name__}: {e}" for e in subs) or str(exc)
+                failures.append(f"{op.method.upper()} {op.path}: {detail}")
         assert operations >= 12
         assert not failures, "\n\n".join(failures)
     finally:

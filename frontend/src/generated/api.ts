@@ -1508,6 +1508,12 @@ export interface components {
             error: string | null;
             /** @description The full, immutable experiment spec. */
             spec: components["schemas"]["ExperimentSpec"];
+            /**
+             * Spec Problem
+             * @description Set when the stored spec does not validate with this code version (it was stored by
+             *     another one): what is wrong; the fields named show their defaults in `spec`.
+             */
+            spec_problem?: string | null;
         };
         /**
          * ExperimentSpec
@@ -3181,6 +3187,15 @@ export interface operations {
                     "application/json": components["schemas"]["Message"];
                 };
             };
+            /** @description The body exceeds ALEC_MAX_BODY_BYTES (imports: ALEC_MAX_IMPORT_BYTES). */
+            413: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
             /** @description Invalid input; names the field. */
             422: {
                 headers: {
@@ -3239,6 +3254,15 @@ export interface operations {
             };
             /** @description The token's role does not allow this. */
             403: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description The body exceeds ALEC_MAX_BODY_BYTES (imports: ALEC_MAX_IMPORT_BYTES). */
+            413: {
                 headers: {
                     [name: string]: unknown;
                 };
@@ -3353,13 +3377,22 @@ export interface operations {
                     "application/json": components["schemas"]["Message"];
                 };
             };
-            /** @description Validation Error */
+            /** @description The body exceeds ALEC_MAX_BODY_BYTES (imports: ALEC_MAX_IMPORT_BYTES). */
+            413: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description Invalid input; names the field. */
             422: {
                 headers: {
                     [name: string]: unknown;
                 };
                 content: {
-                    "application/json": components["schemas"]["HTTPValidationError"];
+                    "application/json": components["schemas"]["ValidationProblem"];
                 };
             };
         };
@@ -3826,13 +3859,22 @@ export interface operations {
                     "application/json": components["schemas"]["Message"];
                 };
             };
-            /** @description Validation Error */
+            /** @description The body exceeds ALEC_MAX_BODY_BYTES (imports: ALEC_MAX_IMPORT_BYTES). */
+            413: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description Invalid input; names the field. */
             422: {
                 headers: {
                     [name: string]: unknown;
                 };
                 content: {
-                    "application/json": components["schemas"]["HTTPValidationError"];
+                    "application/json": components["schemas"]["ValidationProblem"];
                 };
             };
         };
@@ -4050,6 +4092,15 @@ export interface operations {
             };
             /** @description Not found. */
             404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description The body exceeds ALEC_MAX_BODY_BYTES (imports: ALEC_MAX_IMPORT_BYTES). */
+            413: {
                 headers: {
                     [name: string]: unknown;
                 };
@@ -4282,6 +4333,15 @@ export interface operations {
                 };
                 content: {
                     "text/plain": unknown;
+                };
+            };
+            /** @description Missing or invalid API token. */
+            401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
                 };
             };
         };
