@@ -273,7 +273,8 @@ export interface paths {
         };
         /**
          * List Presets
-         * @description Every controller preset of the paper: name, description, paper reference, full spec.
+         * @description Every controller preset of the paper (and the diagnostic probes of the world): name,
+         *     description, paper reference, full spec.
          */
         get: operations["list_presets_api_presets_get"];
         put?: never;
@@ -473,7 +474,7 @@ export interface components {
             forward: number;
             /**
              * Spin
-             * @default 8
+             * @default 10
              */
             spin: number;
             /**
@@ -481,6 +482,17 @@ export interface components {
              * @default 0.3
              */
             avoid_threshold: number;
+            /**
+             * Avoid Clear
+             * @default still
+             * @enum {string}
+             */
+            avoid_clear: "forward" | "still";
+            /**
+             * Avoid Still Below
+             * @default 0.05
+             */
+            avoid_still_below: number;
             /**
              * Light Seen
              * @default 0.1
@@ -523,7 +535,7 @@ export interface components {
             wall_search_inner: number;
             /**
              * Wall Veer Inner
-             * @default 7
+             * @default 5
              */
             wall_veer_inner: number;
         };
@@ -871,7 +883,7 @@ export interface components {
              * @default boltzmann
              * @enum {string}
              */
-            selector: "boltzmann" | "random";
+            selector: "boltzmann" | "random" | "scripted";
             /**
              * @default {
              *       "model": "homeostatic",
@@ -911,6 +923,7 @@ export interface components {
              *       "activity_loss": 0.002,
              *       "significance_tolerance": 0.02,
              *       "significance_sd": 2.5,
+             *       "light_min_history": 1,
              *       "light_prediction_min": 0.4,
              *       "no_progress_interval": 50
              *     }
@@ -943,8 +956,10 @@ export interface components {
             /**
              * @default {
              *       "forward": 10,
-             *       "spin": 8,
+             *       "spin": 10,
              *       "avoid_threshold": 0.3,
+             *       "avoid_clear": "still",
+             *       "avoid_still_below": 0.05,
              *       "light_seen": 0.1,
              *       "seek_commit_light": 0.15,
              *       "light_turn_inner": 4,
@@ -953,10 +968,11 @@ export interface components {
              *       "wall_far": 0.3,
              *       "wall_near": 0.6,
              *       "wall_search_inner": 5,
-             *       "wall_veer_inner": 7
+             *       "wall_veer_inner": 5
              *     }
              */
             behaviours: components["schemas"]["BehaviourSpec"];
+            script?: components["schemas"]["ScriptSpec"] | null;
         };
         /**
          * CurveStats
@@ -1326,6 +1342,16 @@ export interface components {
              * @default 250
              */
             availability_radius_mm: number;
+            /**
+             * Release Facing Rad
+             * @default 3.141592653589793
+             */
+            release_facing_rad: number;
+            /**
+             * Release Needs New Hit
+             * @default false
+             */
+            release_needs_new_hit: boolean;
         };
         /**
          * ExperimentCreate
@@ -1340,7 +1366,7 @@ export interface components {
          *       "seed": 0,
          *       "steps": 100000,
          *       "trials": 4,
-         *       "world": "default"
+         *       "world": "gadanho2003v2"
          *     }
          * @example {
          *       "controller": {
@@ -1367,12 +1393,13 @@ export interface components {
              * @example alec-ii
              * @enum {unknown}
              */
-            preset?: "random" | "ebii" | "eb" | "ebii-no-state" | "ebii-no-state-change" | "ebii-no-prediction" | "ebii-no-energy" | "ebii-no-welfare" | "ebii-no-activity" | "ebii-switch-no-state-change" | "ebii-switch-no-prediction" | "ebii-switch-no-energy-prediction" | "ebii-switch-no-activity-prediction" | "alec-i" | "alec-ii" | "alec-iii" | "only-emotional" | "only-cognitive" | "no-learning" | "lec";
+            preset?: "random" | "ebii" | "eb" | "ebii-no-state" | "ebii-no-state-change" | "ebii-no-prediction" | "ebii-no-energy" | "ebii-no-welfare" | "ebii-no-activity" | "ebii-switch-no-state-change" | "ebii-switch-no-prediction" | "ebii-switch-no-energy-prediction" | "ebii-switch-no-activity-prediction" | "alec-i" | "alec-ii" | "alec-iii" | "only-emotional" | "only-cognitive" | "no-learning" | "lec" | "scripted" | "scripted-search";
             /** @description A full controller spec (omitted fields take their defaults); give this or `preset`. */
             controller?: components["schemas"]["ControllerSpec"] | null;
             /**
              * World
-             * @description A WorldSpec object or a world preset name ('default', 'michel'); default: 'default'.
+             * @description A WorldSpec object or a world preset name (`GET /api/presets` lists them); default: the
+             *     calibrated reproduction world, 'gadanho2003v2'.
              */
             world?: components["schemas"]["WorldSpec"] | string | null;
             /**
@@ -1787,6 +1814,11 @@ export interface components {
              */
             significance_sd: number;
             /**
+             * Light Min History
+             * @default 1
+             */
+            light_min_history: number;
+            /**
              * Light Prediction Min
              * @default 0.4
              */
@@ -2108,7 +2140,9 @@ export interface components {
         PaperPublic: {
             /**
              * World
-             * @description The reproduction world (lab.reproduce.REPRODUCTION_WORLD): the default picks from it.
+             * @description The world of the experiments shown: by default the reproduction world
+             *     (lab.reproduce.REPRODUCTION_WORLD), or the first calibration's while the current world has
+             *     no imported reproduction.
              */
             world: string;
             /**
@@ -2440,10 +2474,15 @@ export interface components {
              * @default 0.1
              */
             collision_slop_mm: number;
+            /**
+             * Renew Each Period
+             * @default false
+             */
+            renew_each_period: boolean;
         };
         /**
          * PresetPublic
-         * @description A named controller of the paper.
+         * @description A named controller of the paper, or a diagnostic probe of the world.
          * @example {
          *       "description": "EBII: homeostatic goal system, event triggers, Q-nets",
          *       "name": "ebii",
@@ -2466,9 +2505,15 @@ export interface components {
             description: string;
             /**
              * Paper Ref
-             * @description The paper table and row it reproduces.
+             * @description The paper table and row it reproduces ('diagnostic (not in the paper)' for probes).
              */
             paper_ref: string;
+            /**
+             * Diagnostic
+             * @description A scripted probe of the world (docs/calibration.md §6), not a controller of the paper.
+             * @default false
+             */
+            diagnostic: boolean;
             /** @description The full controller spec. */
             spec: components["schemas"]["ControllerSpec"];
         };
@@ -2661,6 +2706,54 @@ export interface components {
             rules: {
                 [key: string]: unknown;
             }[];
+        };
+        /**
+         * ScriptSpec
+         * @description A scripted diagnostic policy (not a controller of the paper): it probes what the world
+         *     offers a robot that does the right thing, the reference the world is calibrated against
+         *     (docs/calibration.md). Every step: while a nearby source is releasing (I_a = 1) avoid
+         *     obstacles, which turns the back to the source; else try to get free when pinned against
+         *     an obstacle; else seek light when energy is low; else `otherwise`.
+         */
+        ScriptSpec: {
+            /**
+             * Seek
+             * @default below
+             * @enum {string}
+             */
+            seek: "below" | "until_target";
+            /**
+             * Seek Below
+             * @default 0.7
+             */
+            seek_below: number;
+            /**
+             * Search
+             * @default seek_light
+             * @enum {string}
+             */
+            search: "avoid_obstacles" | "seek_light" | "wall_following";
+            /**
+             * Dark Below
+             * @default 0.1
+             */
+            dark_below: number;
+            /**
+             * Otherwise
+             * @default avoid_obstacles
+             * @enum {string}
+             */
+            otherwise: "avoid_obstacles" | "seek_light" | "wall_following";
+            /**
+             * Unstick Welfare
+             * @default 0.1
+             */
+            unstick_welfare: number;
+            /**
+             * Unstick Period
+             * @default 25
+             */
+            unstick_period: number;
         };
         /**
          * SensorSpec
@@ -3013,7 +3106,8 @@ export interface components {
              *       "bump_margin_mm": 2.5,
              *       "contact_margin_mm": 2,
              *       "frontal_octant_rad": 0.7853981633974483,
-             *       "collision_slop_mm": 0.1
+             *       "collision_slop_mm": 0.1,
+             *       "renew_each_period": false
              *     }
              */
             physics: components["schemas"]["PhysicsSpec"];
@@ -3042,7 +3136,9 @@ export interface components {
              *       "rear_threshold": 0.2,
              *       "releases": 3,
              *       "recovery_steps": 6000,
-             *       "availability_radius_mm": 250
+             *       "availability_radius_mm": 250,
+             *       "release_facing_rad": 3.141592653589793,
+             *       "release_needs_new_hit": false
              *     }
              */
             energy: components["schemas"]["EnergySpec"];
