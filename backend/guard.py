@@ -17,6 +17,7 @@ from __future__ import annotations
 import ipaddress
 import json
 import math
+import re
 from collections.abc import Awaitable, Callable, MutableMapping
 from typing import Any, Final
 
@@ -34,8 +35,10 @@ MAX_INT_DIGITS: Final = 100
 """Longest integer a body may hold (no field takes more than 19 digits; Python refuses to
 convert more than 4300)."""
 IMPORT_PATH: Final = "/api/experiments/import"
-OPEN_POSTS: Final = ("/api/compare",)
+OPEN_POSTS: Final = ("/api/compare", "/api/compare/check")
 """POST routes that are reads: open without a token while on loopback (as `deps.require_read`)."""
+OPEN_POST_PATTERN: Final = re.compile(r"^/api/experiments/[0-9]+/trials/[0-9]+/resimulate$")
+"""Re-simulating an imported trial changes no result (issue 18): a read, like OPEN_POSTS."""
 BODY_METHODS: Final = frozenset({"POST", "PUT", "PATCH", "DELETE"})
 ROUTE_METHODS: Final = ("GET", "HEAD", "POST", "PUT", "PATCH", "DELETE")
 
@@ -201,7 +204,8 @@ class RequestGuard:
     ) -> None:
         settings = self.services.settings
         path = scope["path"]
-        if not (path in OPEN_POSTS and settings.loopback_only):
+        open_post = path in OPEN_POSTS or OPEN_POST_PATTERN.match(path) is not None
+        if not (open_post and settings.loopback_only):
             refusal = await self._token_refusal(headers.get("authorization"))
             if refusal is not None:
                 return await _answer(send, 401, {"detail": refusal}, {"WWW-Authenticate": "Bearer"})

@@ -88,7 +88,7 @@ def test_asking_for_an_imported_trials_rules_rebuilds_and_verifies_it(api: Api, 
 
 def test_an_altered_period_is_a_mismatch_at_that_period(api: Api, doc: Doc) -> None:
     altered = copy.deepcopy(doc)
-    altered["trials"][0]["periods"][1]["energy"] += 0.25
+    altered["trials"][0]["periods"][1]["energy"] *= 0.75  # still a valid energy (0–1)
     exp = _import(api, altered)
     r = api.client.post(f"/api/experiments/{exp}/trials/0/resimulate")
     assert r.status_code == 202, r.text
