@@ -14,10 +14,11 @@ setup-python:
 	@command -v uv >/dev/null 2>&1 || python3 -m pip install --quiet "uv==$(UV_VERSION)"
 	uv sync --frozen --quiet
 
-# The dashboard: Node packages from package-lock.json and the built assets FastAPI serves at /.
+# The dashboard: Node packages from package-lock.json (again whenever the lock is newer than the
+# installed tree) and the built assets FastAPI serves at /.
 setup-frontend:
 	@if [ -f frontend/package.json ]; then \
-	  cd frontend && { [ -d node_modules ] || npm ci --no-audit --no-fund --loglevel=error; } && npm run --silent build; \
+	  cd frontend && { [ node_modules/.package-lock.json -nt package-lock.json ] || npm ci --no-audit --no-fund --loglevel=error; } && npm run --silent build; \
 	fi
 
 # What the browser and database tests need from Debian: Chromium (no browser downloads here)
