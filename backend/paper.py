@@ -58,17 +58,23 @@ current world is imported, the page shows the first one (results/gadanho2003-20x
 
 
 def default_experiments(store: Store) -> list[ExperimentRecord]:
-    """The newest completed experiment of each paper controller in the first of `PAPER_WORLDS`
-    that has any, in the paper's order (controllers never run there are left out)."""
+    """The newest completed experiment of each paper controller in the world of `PAPER_WORLDS`
+    where the most paper controllers have one (the earlier world on a tie), in the paper's order
+    (controllers never run there are left out). A few runs of your own in the current world do
+    not hide an imported reproduction of the first."""
     done = list(store.experiments_with_status("completed"))  # oldest first: later ones win
+    best: dict[str, ExperimentRecord] = {}
     for world in PAPER_WORLDS:
         newest: dict[str, ExperimentRecord] = {}
         for rec in done:
-            if rec.preset and world_of(rec) == world:
+            if rec.preset and world_of(rec) == world and rec.preset in PAPER_PRESETS:
                 newest[rec.preset] = rec
-        if newest:
-            return [newest[p] for p in paper_controllers() if p in newest]
-    return []
+        if len(newest) > len(best):
+            best = newest
+    return [best[p] for p in paper_controllers() if p in best]
+
+
+PAPER_PRESETS = frozenset(paper_controllers())
 
 
 def results_of(store: Store, rec: ExperimentRecord) -> Results:

@@ -79,6 +79,14 @@ function layout(list: CurveSeries[], indicator: string): Layout {
   return { data, series, bands, means };
 }
 
+/** A padded axis range kept inside an indicator's bounds (null: unbounded on that side). */
+function clampRange(r: uPlot.Range.MinMax, [lo, hi]: readonly [number | null, number | null]): uPlot.Range.MinMax {
+  let [a, b] = r;
+  if (lo !== null && a !== null && a < lo) a = lo;
+  if (hi !== null && b !== null && b > hi) b = hi;
+  return [a, b];
+}
+
 /** One indicator's chart. Call after `container` is in the document (it sizes to its width). */
 export function curveChart(
   container: HTMLElement,
@@ -109,8 +117,12 @@ export function curveChart(
       pxAlign: 0,
       legend: { show: false },
       cursor: { points: { show: false }, drag: { x: true, y: false, setScale: true } },
-      // x from 0 like the paper's figures; the y range is uPlot's (padded around the data).
-      scales: { x: { time: false, range: (_u, _min, max) => [0, Math.max(max, maxX) || 1] } },
+      // x from 0 like the paper's figures; the y range is uPlot's (padded around the data),
+      // kept inside the indicator's range (energy 0–1, collisions 0–100 %, distance ≥ 0).
+      scales: {
+        x: { time: false, range: (_u, _min, max) => [0, Math.max(max, maxX) || 1] },
+        y: { range: (_u, min, max) => clampRange(uPlot.rangeNum(min, max, 0.1, true), indicatorRange(indicator)) },
+      },
       series: lay.series,
       bands: lay.bands,
       axes: [
