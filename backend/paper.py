@@ -52,6 +52,8 @@ def world_of(rec: ExperimentRecord) -> str:
     return str(world.get("name", "default")) if isinstance(world, dict) else "default"
 
 
+PAPER_PRESETS = frozenset(paper_controllers())
+"""The presets of the paper's tables (diagnostic probes and custom runs do not count)."""
 PAPER_WORLDS = (REPRODUCTION_WORLD, "gadanho2003")
 """Where the page's default looks, newest calibration first: until a reproduction in the
 current world is imported, the page shows the first one (results/gadanho2003-20x3000000)."""
@@ -72,9 +74,6 @@ def default_experiments(store: Store) -> list[ExperimentRecord]:
         if len(newest) > len(best):
             best = newest
     return [best[p] for p in paper_controllers() if p in best]
-
-
-PAPER_PRESETS = frozenset(paper_controllers())
 
 
 def results_of(store: Store, rec: ExperimentRecord) -> Results:
