@@ -13,28 +13,34 @@ suite the day a change makes it pass, so the criterion is promoted rather than f
 
 from __future__ import annotations
 
-from functools import cache
+from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 import pytest
 from scipy import stats
 
 from agent.presets import get_preset
-from lab.results import run_experiment
 from lab.spec import ExperimentSpec
 
 TRIALS, STEPS = 20, 300_000
 """The issues' 'short run': 20 trials × 300,000 steps; one period is the last sixth."""
 
-pytestmark = pytest.mark.slow
-
-
-@cache  # no-learning serves two tests; the runs are deterministic
-def last_sixth(controller: str) -> dict[str, np.ndarray]:
-    exp = ExperimentSpec(
-        controller=get_preset(controller), trials=TRIALS, steps=STEPS, period=STEPS // 6, seed=1
+CONTROLLERS = ("ebii", "random", "alec-ii", "no-learning", "only-cognitive")
+SPECS = {
+    name: ExperimentSpec(
+        controller=get_preset(name), trials=TRIALS, steps=STEPS, period=STEPS // 6, seed=1
     )
-    logs, _, _ = run_experiment(exp)
+    for name in CONTROLLERS
+}
+
+pytestmark = [pytest.mark.slow, pytest.mark.background(*SPECS.values())]
+
+Runs = Callable[[ExperimentSpec], Any]
+
+
+def last_sixth(background_run: Runs, controller: str) -> dict[str, np.ndarray]:
+    logs, _, _ = background_run(SPECS[controller])
     return {k: np.array([t.periods[-1][k] for t in logs]) for k in logs[0].periods[-1]}
 
 
@@ -42,8 +48,8 @@ def welch_p(a: np.ndarray, b: np.ndarray) -> float:
     return float(stats.ttest_ind(a, b, equal_var=False).pvalue)
 
 
-def test_ebii_beats_random_on_energy_and_reinforcement() -> None:
-    ebii, rand = last_sixth("ebii"), last_sixth("random")
+def test_ebii_beats_random_on_energy_and_reinforcement(background_run: Runs) -> None:
+    ebii, rand = last_sixth(background_run, "ebii"), last_sixth(background_run, "random")
     for indicator in ("energy", "reinforcement"):
         assert ebii[indicator].mean() > rand[indicator].mean(), indicator
         assert welch_p(ebii[indicator], rand[indicator]) < 0.01, indicator
@@ -55,8 +61,8 @@ def test_ebii_beats_random_on_energy_and_reinforcement() -> None:
     " p = 0.016 over 20 × 300,000 steps (some ALEC II trials end pinned at φ = −0.6, the long-run"
     " collapse of docs/calibration.md §6); it held at p = 0.0047 in gadanho2003",
 )
-def test_alec_ii_beats_no_learning_on_reinforcement() -> None:
-    alec, none = last_sixth("alec-ii"), last_sixth("no-learning")
+def test_alec_ii_beats_no_learning_on_reinforcement(background_run: Runs) -> None:
+    alec, none = last_sixth(background_run, "alec-ii"), last_sixth(background_run, "no-learning")
     assert alec["reinforcement"].mean() > none["reinforcement"].mean()
     assert welch_p(alec["reinforcement"], none["reinforcement"]) < 0.01
 
@@ -66,7 +72,10 @@ def test_alec_ii_beats_no_learning_on_reinforcement() -> None:
     reason="issue 4 (blocked): energy never leaves Danger for frozen nets in gadanho2003, so"
     " version II's rules cannot raise reinforcement (docs/calibration.md §5)",
 )
-def test_only_cognitive_beats_no_learning_on_reinforcement() -> None:
-    rules, none = last_sixth("only-cognitive"), last_sixth("no-learning")
+def test_only_cognitive_beats_no_learning_on_reinforcement(background_run: Runs) -> None:
+    rules, none = (
+        last_sixth(background_run, "only-cognitive"),
+        last_sixth(background_run, "no-learning"),
+    )
     assert rules["reinforcement"].mean() > none["reinforcement"].mean()
     assert welch_p(rules["reinforcement"], none["reinforcement"]) < 0.01

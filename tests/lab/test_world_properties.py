@@ -8,20 +8,18 @@ sixth); docs/calibration.md §6 gives the 20 × 300,000 numbers on two seed sets
 
 from __future__ import annotations
 
-from functools import cache
+from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 import pytest
 
 from agent.presets import get_preset
-from lab.results import run_experiment
 from lab.spec import ExperimentSpec
 from lab.stats import summary
 from sim.spec import WorldSpec, world_preset
 
 TRIALS, STEPS = 8, 120_000
-
-pytestmark = pytest.mark.slow
 
 
 def one_source_world() -> WorldSpec:
@@ -29,11 +27,8 @@ def one_source_world() -> WorldSpec:
     return w.model_copy(update={"sources": w.sources[:1], "name": "gadanho2003v2-one-source"})
 
 
-@cache
-def last_sixth(controller: str, one_source: bool = False) -> dict[str, tuple[float, float]]:
-    """(mean, 95 % CI half-width) over trials of each indicator's last sixth."""
-    world = one_source_world() if one_source else world_preset("gadanho2003v2")
-    exp = ExperimentSpec(
+def spec(controller: str, world: WorldSpec) -> ExperimentSpec:
+    return ExperimentSpec(
         controller=get_preset(controller),
         world=world,
         trials=TRIALS,
@@ -41,7 +36,24 @@ def last_sixth(controller: str, one_source: bool = False) -> dict[str, tuple[flo
         period=STEPS // 6,
         seed=1,
     )
-    logs, _, _ = run_experiment(exp)
+
+
+SPECS = {
+    ("scripted", False): spec("scripted", world_preset("gadanho2003v2")),
+    ("random", False): spec("random", world_preset("gadanho2003v2")),
+    ("scripted", True): spec("scripted", one_source_world()),
+}
+
+pytestmark = [pytest.mark.slow, pytest.mark.background(*SPECS.values())]
+
+Runs = Callable[[ExperimentSpec], Any]
+
+
+def last_sixth(
+    runs: Runs, controller: str, one_source: bool = False
+) -> dict[str, tuple[float, float]]:
+    """(mean, 95 % CI half-width) over trials of each indicator's last sixth."""
+    logs, _, _ = runs(SPECS[controller, one_source])
     out = {}
     for k in ("energy", "collisions", "distance"):
         s = summary(np.array([[p[k] for p in t.periods] for t in logs]), 1)
@@ -49,26 +61,29 @@ def last_sixth(controller: str, one_source: bool = False) -> dict[str, tuple[flo
     return out
 
 
-def test_a_good_policy_can_live() -> None:
-    mean, ci = last_sixth("scripted")["energy"]  # measured 0.799 ± 0.019
+def test_a_good_policy_can_live(background_run: Runs) -> None:
+    mean, ci = last_sixth(background_run, "scripted")["energy"]  # measured 0.799 ± 0.019
     assert mean - ci >= 0.70, (mean, ci)
 
 
-def test_random_starves_collides_little_and_travels_little() -> None:
+def test_random_starves_collides_little_and_travels_little(background_run: Runs) -> None:
     """Table 3's Random: 0.02 ± 0.01 energy, 3.74 % collisions, distance 0.83. Measured here
     0.023 ± 0.012, 7.95 ± 0.66 %, 1.00 ± 0.01; over 20 × 300,000 steps 7.4 %, under the issue's
     7.5 % bound on the mean, which a short run's CI bound cannot show, hence 9 % here."""
-    r = last_sixth("random")
+    r = last_sixth(background_run, "random")
     assert r["energy"][0] + r["energy"][1] <= 0.05, r["energy"]
     assert r["collisions"][0] + r["collisions"][1] <= 9.0, r["collisions"]
     assert r["distance"][0] + r["distance"][1] <= 1.25, r["distance"]
 
 
-def test_one_source_is_not_enough() -> None:
+def test_one_source_is_not_enough(background_run: Runs) -> None:
     """[PAPER §5.1] 'the robot cannot be successful by relying on a single energy source':
     the scripted policy with source A alone holds 0.36 ± 0.12 against 0.80 ± 0.02 with both.
     (A full battery lasts 6,667 steps at full speed, 20,000 standing still; a source recovers
     in 8,000.)"""
-    two, one = last_sixth("scripted")["energy"], last_sixth("scripted", one_source=True)["energy"]
+    two, one = (
+        last_sixth(background_run, "scripted")["energy"],
+        last_sixth(background_run, "scripted", one_source=True)["energy"],
+    )
     assert one[0] + one[1] < two[0] - two[1], (one, two)
     assert one[0] < 0.45, one
