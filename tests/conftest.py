@@ -50,6 +50,8 @@ def pytest_configure(config: pytest.Config) -> None:
 def pytest_collection_finish(session: pytest.Session) -> None:
     """Selection (-m, -k, paths) is final: start the experiments the selected tests need."""
     global _pool
+    if session.config.option.collectonly:
+        return
     specs = [s for item in session.items for m in item.iter_markers("background") for s in m.args]
     wanted = {_key(s): s for s in specs if _key(s) not in _futures}
     if not wanted:
