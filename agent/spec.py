@@ -218,11 +218,15 @@ class GoalSpec(Frozen):
     """[PAPER fn 3] a change must exceed this absolute tolerance."""
     significance_sd: Annotated[float, Field(ge=0, le=100)] = 2.5
     """[PAPER fn 3] and this many standard deviations of the values since the last trigger."""
-    light_min_history: Annotated[int, Field(ge=1, le=1_000_000)] = 1
+    light_min_history: Annotated[int, Field(ge=1, le=1_000_000)] = 10
     """[DEFAULT D13] footnote 3's test of the light intensity needs at least this many values
-    recorded since the last trigger. With 1 (the first calibration) the value right after a
-    trigger is tested against a single value with no spread, so near a lamp every small change
-    of I_l passes, and light predictions re-trigger every few steps."""
+    recorded since the last trigger: a *statistical* difference needs a sample to estimate the
+    spread from. With 1 (the first calibration) the value right after a trigger is tested
+    against a single value with no spread, so near a lamp Michel's ±5 % light noise alone
+    passes, and light predictions re-trigger every 3–4 steps (an EBII robot pinned against a
+    guard re-selected 25,624 times in 105,000 steps, its φ alternating −0.54/−0.62, which held
+    the pinned behaviour's Q at its fixed point). 10 (docs/calibration.md §7): no-learning
+    0.22 ± 0.07 energy against 0.16 with 5 and 0.004 with 1 (12 × 150,000 steps)."""
     light_prediction_min: Unit = 0.4
     """[PAPER §5.2] a light prediction needs light intensity above this."""
     no_progress_interval: Annotated[int, Field(ge=1, le=1_000_000)] = 50
@@ -278,19 +282,30 @@ class QNetSpec(Frozen):
     """[DEFAULT D14] hidden units of each 6 → hidden → 1 network."""
     activation: Literal["sigmoid", "tanh"] = "sigmoid"
     """[DEFAULT D14] hidden-unit activation; the output is linear."""
-    init_scale: Annotated[float, Field(gt=0, le=10)] = 0.1
-    """[DEFAULT D14] weights start U(−init_scale, init_scale), biases 0."""
+    init_scale: Annotated[float, Field(gt=0, le=10)] = 0.01
+    """[DEFAULT D14] weights start U(−init_scale, init_scale), biases 0. 0.01 (docs/calibration.md
+    §7; the first calibration's 0.1): frozen nets then choose almost uniformly, as the paper's
+    no-learning (tight CI, low collisions) suggests its did; with 0.1 they are near-fixed
+    policies that pin themselves against walls (collisions 14–22 %). On EBII, 8 × 1,500,000
+    steps, 0.01 lost fewer trials to a pinned collapse than 0.1 (1 of 8 against 3)."""
     learning_rate: Annotated[float, Field(ge=0, le=10)] = 0.03
     """[DEFAULT D14] η of online SGD on the squared TD error (no momentum, no replay).
     Calibrated on EBII (docs/calibration.md §4, 10 trials × 2,000,000 steps, last sixth): the
     spec's 0.1 held energy 0.07, 0.03 held 0.10 (0.15 with T = 0.05), 0.01 learned too slowly
     (0.05), 0.05 lost some trials (0.12 ± 0.04)."""
-    gamma: Annotated[float, Field(ge=0, lt=1)] = 0.9
-    """[DEFAULT D15] discount factor γ."""
-    temperature: Annotated[float, Field(gt=0, le=100)] = 0.05
-    """[DEFAULT D15] Boltzmann–Gibbs temperature T. Calibrated with η = 0.03 on EBII
-    (docs/calibration.md §4): T = 0.05 held energy 0.146 ± 0.014 against 0.095 at the spec's 0.1
-    and 0.103 ± 0.046 at 0.02 (greedier: some trials stop for good)."""
+    gamma: Annotated[float, Field(ge=0, lt=1)] = 0.7
+    """[DEFAULT D15] discount factor γ, per trigger (per decision, not per step). Calibrated on
+    EBII (docs/calibration.md §7, 8 × 1,500,000 steps): with the spec's 0.9 EBII learned the
+    task (energy 0.6) and then lost trials to a trap after 0.8–1.5 M steps: pinned against a
+    wall, the running behaviour's Q sits at its fixed point φ/(1 − γ) ≈ −6 while the others'
+    extrapolated values there are lower, so it is chosen again at every trigger; with 0.7
+    no trial collapsed (energy 0.65, reinforcement +0.14 over the last period)."""
+    temperature: Annotated[float, Field(gt=0, le=100)] = 0.3
+    """[DEFAULT D15] Boltzmann–Gibbs temperature T. Calibrated on EBII with γ = 0.7
+    (docs/calibration.md §7, 8 × 3,000,000 steps): 0.05 and 0.1 ended in the pinned trap of
+    `gamma`, 0.2 held 0.55–0.66 energy and then lost a trial to it, 0.3 learned more slowly but
+    no trial was trapped (20 × 3,000,000: energy 0.475 ± 0.015), 0.5 stayed too random (0.35).
+    (The first calibration's 0.05 was chosen with γ = 0.9 in gadanho2003.)"""
     learning: bool = True
     """False freezes the networks at their initial weights (only-cognitive, no-learning)."""
     reward: Literal["trigger", "interval_mean"] = "trigger"
@@ -369,17 +384,24 @@ class BehaviourSpec(Frozen):
     following crashes, so here the paper wins.)"""
     light_turn_inner: Speed = 4
     """[DEFAULT D3] seek light's inner wheel speed when the brightest sensor is at ±45°/90°."""
-    wall_front: Unit = 0.85
-    """[DEFAULT D3] wall following spins left when the front proximity exceeds this; high on
-    purpose, so that it sometimes hits a wall head-on and stays there (the paper's 'crash')."""
+    wall_front: Unit = 0.6
+    """[DEFAULT D3] wall following spins left when the front proximity exceeds this. The first
+    calibration's 0.85 let it drive into walls head-on; 0.6 (docs/calibration.md §7) keeps
+    Random's collisions within the property's 7.5 % with the wider search arc. It still
+    sometimes meets a wall at a diagonal no front sensor faces and stays there (the paper's
+    'crash', `tests/sim/test_physics.py`)."""
     wall_lost: Unit = 0.10
     """[DEFAULT D3] below this right-side proximity the wall is lost: curve right to find one."""
     wall_far: Unit = 0.30
     """[DEFAULT D3] below this the wall is far: veer right."""
     wall_near: Unit = 0.60
     """[DEFAULT D3] above this the wall is near: veer left."""
-    wall_search_inner: Speed = 5
-    """[DEFAULT D3] inner wheel speed while curving right to find a wall."""
+    wall_search_inner: Speed = 7
+    """[DEFAULT D3] inner wheel speed while curving right to find a wall. The first
+    calibration's 5 drove a 150 mm circle that fits in the open arena and produces no events: an
+    absorbing state for event-triggered controllers (near-uniform no-learning spent 89 % of its
+    steps there). 7 drives a 283 mm circle, which meets a wall or a guard anywhere in the arena
+    (docs/calibration.md §7); 10 (straight) crashed into walls for good."""
     wall_veer_inner: Speed = 5
     """[DEFAULT D3] inner wheel speed while veering toward or away from the wall. The first
     calibration's 7 turned too gently to keep off the wall: wall following alone collided in 19 %

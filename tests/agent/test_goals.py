@@ -364,9 +364,14 @@ def test_variables_outside_h_do_not_count() -> None:
 # ---------------------------------------------------------------------------------------------
 
 
+SHORT_HISTORY = GoalSpec(light_min_history=1)
+"""Footnote 3's light test from the first value after a trigger (the first calibration's
+reading): the unit tests of Eq. 10 below step a few values at a time."""
+
+
 def low_energy() -> Both:
     """Energy deficient (Recovery, not optimal) and settled; availability 0, light 0.3."""
-    b = Both()
+    b = Both(SHORT_HISTORY)
     for _ in range(3):
         b.step(energy=0.5, light=0.3, avail=0.0)
     return b
@@ -405,10 +410,28 @@ def test_light_predictions() -> None:
 
 
 def test_no_energy_prediction_while_energy_optimal() -> None:
-    b = started(light=0.3)
+    b = started(SHORT_HISTORY, light=0.3)
     r = b.step(energy=0.95, light=0.9, avail=1.0)
     assert r.events == EV_LIGHT_SIGNIFICANT | EV_AVAIL_SIGNIFICANT
     assert (r.r_p, r.phi, r.trigger) == ((0.0, 0.0, 0.0), 0.6, False)
+
+
+def test_light_test_waits_for_a_minimum_history() -> None:
+    """[DEFAULT D13] light_min_history: no light significance (hence no light prediction and no
+    trigger) until that many values were recorded since the last trigger; availability is tested
+    from the first value."""
+    b = Both(GoalSpec(light_min_history=4))
+    b.step(energy=0.5, light=0.3)  # step 0 triggers: history {0.3}
+    for n in (1, 2, 3):  # histories of 1, 2, 3 values: the jump to 0.9 is not tested
+        r = b.step(energy=0.5, light=0.9 if n == 3 else 0.3)
+        assert not r.events & EV_LIGHT_SIGNIFICANT, n
+    b = Both(GoalSpec(light_min_history=4))
+    for _ in range(4):
+        b.step(energy=0.5, light=0.3)  # t = 0 triggered; then a history of 4 values
+    r = b.step(energy=0.5, light=0.9)
+    assert r.events == EV_LIGHT_SIGNIFICANT | EV_LIGHT_UP | EV_TRIGGER
+    r = b.step(energy=0.5, light=0.3, avail=1.0)  # one value since the trigger: availability only
+    assert r.events & EV_AVAIL_SIGNIFICANT and not r.events & EV_LIGHT_SIGNIFICANT
 
 
 def test_significance_needs_tolerance_and_sd() -> None:
@@ -642,7 +665,8 @@ def test_significance_and_predictions_against_direct(name: str) -> None:
             clear = True
             for k, values in enumerate(hist[i]):
                 sig[k] = 0
-                if values and x[k] != float(np.mean(values)):
+                enough = k != LIGHT or len(values) >= goal.light_min_history
+                if values and enough and x[k] != float(np.mean(values)):
                     diff = x[k] - float(np.mean(values))
                     sd = float(np.std(values))
                     m1 = abs(diff) - goal.significance_tolerance

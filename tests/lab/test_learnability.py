@@ -34,7 +34,16 @@ SPECS = {
     for name in CONTROLLERS
 }
 
-pytestmark = [pytest.mark.slow, pytest.mark.background(*SPECS.values())]
+LONG_STEPS = 1_200_000
+"""EBII needs about a million steps to learn the task at T = 0.2 (docs/calibration.md §7)."""
+LONG = {
+    name: ExperimentSpec(
+        controller=get_preset(name), trials=TRIALS, steps=LONG_STEPS, period=LONG_STEPS // 6, seed=1
+    )
+    for name in ("ebii", "no-learning")
+}
+
+pytestmark = [pytest.mark.slow, pytest.mark.background(*SPECS.values(), *LONG.values())]
 
 Runs = Callable[[ExperimentSpec], Any]
 
@@ -42,6 +51,11 @@ Runs = Callable[[ExperimentSpec], Any]
 def last_sixth(background_run: Runs, controller: str) -> dict[str, np.ndarray]:
     logs, _, _ = background_run(SPECS[controller])
     return {k: np.array([t.periods[-1][k] for t in logs]) for k in logs[0].periods[-1]}
+
+
+def last_sixth_long(background_run: Runs, controller: str) -> np.ndarray:
+    logs, _, _ = background_run(LONG[controller])
+    return np.array([t.periods[-1]["energy"] for t in logs])
 
 
 def welch_p(a: np.ndarray, b: np.ndarray) -> float:
@@ -79,3 +93,16 @@ def test_only_cognitive_beats_no_learning_on_reinforcement(background_run: Runs)
     )
     assert rules["reinforcement"].mean() > none["reinforcement"].mean()
     assert welch_p(rules["reinforcement"], none["reinforcement"]) < 0.01
+
+
+def test_ebii_learns_more_energy_than_no_learning_and_random(background_run: Runs) -> None:
+    """Issue 20: after learning (20 trials × 1,200,000 steps, last sixth), EBII holds more energy
+    than the frozen nets it started from and than Random, p < 0.01 each."""
+    ebii, frozen = (
+        last_sixth_long(background_run, "ebii"),
+        last_sixth_long(background_run, "no-learning"),
+    )
+    rand = last_sixth(background_run, "random")["energy"]
+    for other in (frozen, rand):
+        assert ebii.mean() > other.mean()
+        assert welch_p(ebii, other) < 0.01

@@ -13,6 +13,7 @@ from typing import Any
 
 import numpy as np
 import pytest
+from scipy import stats
 
 from agent.presets import get_preset
 from lab.spec import ExperimentSpec
@@ -42,6 +43,7 @@ SPECS = {
     ("scripted", False): spec("scripted", world_preset("gadanho2003v2")),
     ("random", False): spec("random", world_preset("gadanho2003v2")),
     ("scripted", True): spec("scripted", one_source_world()),
+    ("no-learning", False): spec("no-learning", world_preset("gadanho2003v2")),
 }
 
 pytestmark = [pytest.mark.slow, pytest.mark.background(*SPECS.values())]
@@ -87,3 +89,18 @@ def test_one_source_is_not_enough(background_run: Runs) -> None:
     )
     assert one[0] + one[1] < two[0] - two[1], (one, two)
     assert one[0] < 0.45, one
+
+
+def test_doing_nothing_clever_is_better_than_chance(background_run: Runs) -> None:
+    """Property 4 (paper Table 5: no-learning 0.25, twelve times its Random): frozen initial
+    networks choosing at the emotion system's triggers hold at least twice Random's energy,
+    Welch p < 0.01; and stay far from the scripted policy."""
+
+    def energies(controller: str) -> np.ndarray:
+        logs, _, _ = background_run(SPECS[controller, False])
+        return np.array([t.periods[-1]["energy"] for t in logs])
+
+    frozen, chance = energies("no-learning"), energies("random")
+    assert frozen.mean() >= 2 * chance.mean(), (frozen.mean(), chance.mean())
+    assert stats.ttest_ind(frozen, chance, equal_var=False).pvalue < 0.01
+    assert frozen.mean() < last_sixth(background_run, "scripted")["energy"][0] - 0.2
