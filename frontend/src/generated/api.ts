@@ -510,7 +510,7 @@ export interface components {
             light_turn_inner: number;
             /**
              * Wall Front
-             * @default 0.85
+             * @default 0.6
              */
             wall_front: number;
             /**
@@ -530,7 +530,7 @@ export interface components {
             wall_near: number;
             /**
              * Wall Search Inner
-             * @default 5
+             * @default 7
              */
             wall_search_inner: number;
             /**
@@ -923,7 +923,7 @@ export interface components {
              *       "activity_loss": 0.002,
              *       "significance_tolerance": 0.02,
              *       "significance_sd": 2.5,
-             *       "light_min_history": 1,
+             *       "light_min_history": 10,
              *       "light_prediction_min": 0.4,
              *       "no_progress_interval": 50
              *     }
@@ -943,10 +943,10 @@ export interface components {
              * @default {
              *       "hidden": 10,
              *       "activation": "sigmoid",
-             *       "init_scale": 0.1,
+             *       "init_scale": 0.01,
              *       "learning_rate": 0.03,
-             *       "gamma": 0.9,
-             *       "temperature": 0.05,
+             *       "gamma": 0.7,
+             *       "temperature": 0.3,
              *       "learning": true,
              *       "reward": "trigger"
              *     }
@@ -963,11 +963,11 @@ export interface components {
              *       "light_seen": 0.1,
              *       "seek_commit_light": 0.15,
              *       "light_turn_inner": 4,
-             *       "wall_front": 0.85,
+             *       "wall_front": 0.6,
              *       "wall_lost": 0.1,
              *       "wall_far": 0.3,
              *       "wall_near": 0.6,
-             *       "wall_search_inner": 5,
+             *       "wall_search_inner": 7,
              *       "wall_veer_inner": 5
              *     }
              */
@@ -1815,7 +1815,7 @@ export interface components {
             significance_sd: number;
             /**
              * Light Min History
-             * @default 1
+             * @default 10
              */
             light_min_history: number;
             /**
@@ -2555,7 +2555,7 @@ export interface components {
             activation: "sigmoid" | "tanh";
             /**
              * Init Scale
-             * @default 0.1
+             * @default 0.01
              */
             init_scale: number;
             /**
@@ -2565,12 +2565,12 @@ export interface components {
             learning_rate: number;
             /**
              * Gamma
-             * @default 0.9
+             * @default 0.7
              */
             gamma: number;
             /**
              * Temperature
-             * @default 0.05
+             * @default 0.3
              */
             temperature: number;
             /**
