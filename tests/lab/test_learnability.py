@@ -1,14 +1,13 @@
 """Slow learnability tests: learners beat non-learners on short runs (Welch t, p < 0.01), in the
-default world (gadanho2003v2 since issue 20; the numbers below up to issue 4's are gadanho2003's).
+default world with the second calibration's controller defaults (docs/calibration.md §7).
 
 Runs are deterministic (fixed seeds), so these p-values are properties of the code, not luck.
-Measured with the calibrated Q-nets (η = 0.03, T = 0.05, docs/calibration.md §4), no robot
-starting inside a lamp's guard: EBII against Random on energy 0.094 vs 0.043 (p = 0.002), on
-reinforcement −0.520 vs −0.567 (p = 0.0019); ALEC II against no-learning −0.571 vs −0.595
-(p = 0.0047). Issue 4 also asks that only-cognitive beat no-learning on reinforcement. In
-gadanho2003 it does not (−0.598 vs −0.595, p = 0.065, the wrong way), nor in any of sixteen
-other settings tried (docs/calibration.md §5). That test is kept as a strict xfail: it fails the
-suite the day a change makes it pass, so the criterion is promoted rather than forgotten.
+Measured (20 × 300,000 steps, seed 1, last sixth): energy EBII 0.213 ± 0.033 against Random's
+0.028 ± 0.010; reinforcement ALEC II −0.315 ± 0.048 against no-learning's −0.446 ± 0.045 (issue
+4's first criterion, a strict xfail in gadanho2003v2 until §7, now passing). Issue 4 also asks
+that only-cognitive beat no-learning on reinforcement: −0.412 ± 0.044 against −0.446 ± 0.045, the
+right way but not significant. That test stays a strict xfail: it fails the suite the day a
+change makes it pass, so the criterion is promoted rather than forgotten.
 """
 
 from __future__ import annotations
@@ -69,12 +68,6 @@ def test_ebii_beats_random_on_energy_and_reinforcement(background_run: Runs) -> 
         assert welch_p(ebii[indicator], rand[indicator]) < 0.01, indicator
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="issue 20: in gadanho2003v2 ALEC II's reinforcement is higher than no-learning's but"
-    " p = 0.016 over 20 × 300,000 steps (some ALEC II trials end pinned at φ = −0.6, the long-run"
-    " collapse of docs/calibration.md §6); it held at p = 0.0047 in gadanho2003",
-)
 def test_alec_ii_beats_no_learning_on_reinforcement(background_run: Runs) -> None:
     alec, none = last_sixth(background_run, "alec-ii"), last_sixth(background_run, "no-learning")
     assert alec["reinforcement"].mean() > none["reinforcement"].mean()
@@ -83,8 +76,8 @@ def test_alec_ii_beats_no_learning_on_reinforcement(background_run: Runs) -> Non
 
 @pytest.mark.xfail(
     strict=True,
-    reason="issue 4 (blocked): energy never leaves Danger for frozen nets in gadanho2003, so"
-    " version II's rules cannot raise reinforcement (docs/calibration.md §5)",
+    reason="issue 4: only-cognitive's reinforcement is above no-learning's (−0.412 ± 0.044 against"
+    " −0.446 ± 0.045 over 20 × 300,000 steps) but not significantly (docs/calibration.md §5, §7)",
 )
 def test_only_cognitive_beats_no_learning_on_reinforcement(background_run: Runs) -> None:
     rules, none = (
@@ -96,7 +89,7 @@ def test_only_cognitive_beats_no_learning_on_reinforcement(background_run: Runs)
 
 
 def test_ebii_learns_more_energy_than_no_learning_and_random(background_run: Runs) -> None:
-    """Issue 20: after learning (20 trials × 1,200,000 steps, last sixth), EBII holds more energy
+    """Issue 20: after learning (12 trials × 1,200,000 steps, last sixth), EBII holds more energy
     than the frozen nets it started from and than Random, p < 0.01 each."""
     ebii, frozen = (
         last_sixth_long(background_run, "ebii"),
