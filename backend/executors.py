@@ -4,8 +4,10 @@
   with its own pair of pipes — a SIGKILLed worker cannot corrupt a shared queue, and its death
   shows up as end-of-file on its pipe, which is reported as a failed job (the dispatcher then
   retries the batch from its last checkpoints) and the worker is replaced.
-- `RayExecutor`: one streaming-generator task per batch on a Ray cluster (`RAY_ADDRESS`) or a
-  local `ray.init()`; a crashed Ray worker surfaces as an exception on the generator.
+- `RayExecutor`: one streaming-generator task per batch on a Ray cluster (`RAY_ADDRESS`) or, without
+  one, on a one-node head it starts on 127.0.0.1 (`backend.ray_node`: loopback listeners only, gone
+  within seconds of this process, even after a SIGKILL); a crashed Ray worker or a lost node
+  surfaces as an exception on the generator.
 """
 
 from __future__ import annotations
@@ -20,6 +22,8 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from multiprocessing.connection import Connection, wait
 from typing import Any, Protocol
+
+from backend import ray_node
 
 log = logging.getLogger("alec.executor")
 
@@ -278,17 +282,30 @@ def _ray_run_batch(
 class RayExecutor:
     """Batches as Ray streaming-generator tasks (one CPU each)."""
 
-    def __init__(self, workers: int, address: str | None = None, **init: Any) -> None:
+    def __init__(
+        self, workers: int, address: str | None = None, *, object_store_memory: int | None = None
+    ) -> None:
+        address = address or os.environ.get("RAY_ADDRESS") or None
+        self._head: ray_node.RayNode | None = None
+        if address is None:
+            if ray_node.local_head_settings_missed():
+                raise RuntimeError(
+                    "Ray was imported before the executor could set it up for a loopback head; "
+                    "start a head (`ray start --head`) and set RAY_ADDRESS"
+                )
+            head = ray_node.start_local_head(workers, object_store_memory=object_store_memory)
+            self._head, address = head.node, head.address
+            os.environ.update(head.client_env)  # before Ray reads it, at import
         import ray
 
-        if not ray.is_initialized():
-            address = address or os.environ.get("RAY_ADDRESS") or None
-            if address is None:
-                init.setdefault("num_cpus", workers)
-            init.setdefault("include_dashboard", False)
-            init.setdefault("log_to_driver", False)
-            ray.init(address=address, **init)
         self._ray = ray
+        self._owns_ray = not ray.is_initialized()
+        if self._owns_ray:
+            try:
+                ray.init(address=address, log_to_driver=False)
+            except BaseException:
+                self._stop_head()
+                raise
         self._remote = ray.remote(num_returns="streaming", max_retries=0, num_cpus=1)(
             _ray_run_batch
         )
@@ -296,6 +313,16 @@ class RayExecutor:
         self._sink: Sink = lambda _msg: None
         self._lock = threading.Lock()
         self._jobs: dict[int, tuple[Any, threading.Event]] = {}
+
+    @property
+    def head(self) -> ray_node.RayNode | None:
+        """The head this executor started, if it started one."""
+        return self._head
+
+    def _stop_head(self) -> None:
+        if self._head is not None:
+            self._head.stop()
+            self._head = None
 
     def bind(self, sink: Sink) -> None:
         self._sink = sink
@@ -346,6 +373,9 @@ class RayExecutor:
             ids = list(self._jobs)
         for job_id in ids:
             self.cancel(job_id)
+        if self._owns_ray:
+            self._ray.shutdown()
+        self._stop_head()
 
 
 def make_executor(kind: str, workers: int) -> Executor:

@@ -16,14 +16,9 @@ SPEC = {"preset": "alec-ii", "trials": 2, "steps": 3000, "period": 1000, "seed":
 
 @pytest.fixture(scope="module")
 def ray_executor() -> Iterator[RayExecutor]:
-    import ray
-
-    ex = RayExecutor(
-        workers=1, num_cpus=1, include_dashboard=False, object_store_memory=80 * 1024 * 1024
-    )
+    ex = RayExecutor(workers=1, object_store_memory=80 * 1024 * 1024)
     yield ex
     ex.shutdown()
-    ray.shutdown()
 
 
 @pytest.mark.slow

@@ -62,6 +62,18 @@ def wait_healthy(base: str, proc: subprocess.Popen[bytes], timeout: float = 90) 
     raise AssertionError("server did not come up")
 
 
+def submit(base: str, token: str, spec: dict[str, object]) -> int:
+    """POST an experiment to a running `alec serve`; its id."""
+    r = httpx.post(
+        f"{base}/api/experiments",
+        json=spec,
+        headers={"Authorization": f"Bearer {token}"},
+        timeout=30,
+    )
+    assert r.status_code == 201, r.text
+    return int(r.json()["id"])
+
+
 def kill_group(proc: subprocess.Popen[bytes]) -> None:
     with contextlib.suppress(ProcessLookupError):
         os.killpg(proc.pid, signal.SIGKILL)
@@ -85,14 +97,7 @@ def test_server_killed_and_restarted_completes_with_the_same_results(tmp_path: P
     proc = serve(env, log)
     try:
         wait_healthy(base, proc)
-        r = httpx.post(
-            f"{base}/api/experiments",
-            json=SPEC,
-            headers={"Authorization": f"Bearer {token}"},
-            timeout=30,
-        )
-        assert r.status_code == 201, r.text
-        exp_id = r.json()["id"]
+        exp_id = submit(base, token, SPEC)
         deadline = time.monotonic() + 120
         while httpx.get(f"{base}/api/experiments/{exp_id}").json()["progress"] < 0.3:
             assert time.monotonic() < deadline, "no progress"

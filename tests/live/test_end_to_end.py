@@ -30,6 +30,7 @@ import pytest
 
 from live.replay import Replay
 from live.source import HttpSource
+from tests.backend.test_server_restart import submit
 
 from .conftest import free_port
 
@@ -108,7 +109,7 @@ def service(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Service]:
             check=True,
         )
         token = made.stdout.strip().splitlines()[-1]
-        watched, exp_id = (_submit(base, token, spec) for spec in (WATCHED, EXPERIMENT))
+        watched, exp_id = (submit(base, token, spec) for spec in (WATCHED, EXPERIMENT))
         for i in (watched, exp_id):
             _wait("the experiments", lambda i=i: _completed(base, i), 180, log)
         _wait("the live view", lambda: httpx.get(f"{base}/live/").status_code == 200, 90, log)
@@ -120,17 +121,6 @@ def service(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Service]:
         except subprocess.TimeoutExpired:
             proc.kill()
             proc.wait()
-
-
-def _submit(base: str, token: str, spec: dict[str, object]) -> int:
-    r = httpx.post(
-        f"{base}/api/experiments",
-        json=spec,
-        headers={"Authorization": f"Bearer {token}"},
-        timeout=30,
-    )
-    assert r.status_code == 201, r.text
-    return int(r.json()["id"])
 
 
 def _completed(base: str, exp_id: int) -> bool:
