@@ -20,6 +20,7 @@ COPY agent agent
 COPY lab lab
 COPY backend backend
 COPY live live
+COPY cli cli
 COPY alembic.ini ./
 # The paper page links to the hand-written reproduction notes (GET /api/paper/notes).
 COPY docs/reproduction-notes.md docs/

@@ -19,7 +19,7 @@ from agent.presets import PRESETS
 from agent.spec import ControllerSpec
 from backend.schemas import ExperimentCreate
 from backend.store import PeriodRow
-from lab.cli_errors import FIELD_MESSAGE
+from lab.errors import FIELD_MESSAGE
 from lab.indicators import indicator_ranges, out_of_range
 from lab.spec import ExperimentSpec, trial_seed
 from sim.spec import WORLD_PRESETS, WorldSpec, storable_text, world_preset

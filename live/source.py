@@ -9,15 +9,14 @@ The live view never imports `backend`: it reads the same REST API the dashboard 
 
 from __future__ import annotations
 
-import json
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Protocol
 
 import httpx
-import numpy as np
 
+from lab.bundle import BundleError, load_bundle
 from lab.runner import checkpoint_period
 from lab.spec import ExperimentSpec
 
@@ -219,19 +218,11 @@ class MemorySource:
 
 
 def bundle_source(path: Path) -> MemorySource:
-    """A source over a bundle written by `alec run --save-checkpoint FILE` (an .npz with a JSON
-    `__meta__` entry — controller, spec, periods — and one checkpoint `t<index>` per trial)."""
+    """A source over a bundle written by `alec run --save-checkpoint FILE` (`lab.bundle`)."""
     try:
-        with np.load(path) as z:
-            meta = json.loads(z["__meta__"].tobytes())
-            cps = {int(n[1:]): z[n].tobytes() for n in z.files if n.startswith("t")}
-    except (OSError, ValueError, KeyError) as e:
+        bundle = load_bundle(path)
+    except (OSError, BundleError) as e:
         raise SourceError(f"{path} is not an alec checkpoint bundle ({e})") from e
-    exp = ExperimentSpec.model_validate(meta["spec"])
-    blobs = {trial: {checkpoint_period(blob): blob} for trial, blob in cps.items()}
-    indicators = {
-        int(trial): dict(enumerate(rows)) for trial, rows in meta.get("periods", {}).items()
-    }
-    return MemorySource(
-        exp, blobs, indicators, name=f"{meta.get('controller', 'run')} · {path.name}"
-    )
+    blobs = {trial: {checkpoint_period(blob): blob} for trial, blob in bundle.checkpoints.items()}
+    indicators = {trial: dict(enumerate(rows)) for trial, rows in bundle.periods.items()}
+    return MemorySource(bundle.spec, blobs, indicators, name=f"{bundle.controller} · {path.name}")

@@ -125,7 +125,7 @@ def bench_curves(trials: int, periods: int, clients: int, requests: int) -> None
             "ALEC_LIVE": "false",
         }
         proc = subprocess.Popen(
-            [sys.executable, "-m", "backend.cli", "serve"],
+            [sys.executable, "-m", "cli.main", "serve"],
             env=env,
             stdout=subprocess.DEVNULL,
             stderr=subprocess.DEVNULL,

@@ -325,10 +325,12 @@ def test_global_event_stream_announces_new_experiments(paused_api: Api) -> None:
 
 
 def test_demo_is_queued_once(paused_api: Api) -> None:
-    from backend.cli import _queue_demo
+    from backend.server import queue_demo
 
-    _queue_demo(paused_api.services)
-    _queue_demo(paused_api.services)
+    said: list[str] = []
+    queue_demo(paused_api.services, said.append)
+    queue_demo(paused_api.services, said.append)
+    assert said == ["queued demo experiment 1 (ebii, 4 trials × 100,000 steps)"]
     page = paused_api.client.get("/api/experiments").json()
     assert page["count"] == 1
     demo = page["data"][0]

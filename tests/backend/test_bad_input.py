@@ -445,7 +445,7 @@ def cli_field(case: Case) -> str:
 def test_the_corpus_through_the_cli(
     results_doc: dict[str, Any], tmp_path: Path, executor: LocalExecutor
 ) -> None:
-    from lab.cli import app
+    from cli.main import app
 
     with live_service(tmp_path, executor) as (services, port):
         token = add_token(services.store, "submit")

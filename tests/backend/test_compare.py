@@ -138,7 +138,7 @@ def test_token_cli_prints_the_token_alone_on_the_last_line(
     import typer
 
     from backend.auth import hash_token
-    from lab.cli_serve import register
+    from cli.serve import register
 
     monkeypatch.setenv("ALEC_DATA_DIR", str(tmp_path))  # type: ignore[attr-defined]
     app = typer.Typer()

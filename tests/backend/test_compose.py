@@ -12,7 +12,7 @@ import typer
 import yaml
 
 from backend.settings import Settings
-from lab.cli_serve import register
+from cli.serve import register
 
 ROOT = Path(__file__).resolve().parents[2]
 COMPOSE: dict[str, Any] = yaml.safe_load((ROOT / "docker-compose.yml").read_text())
@@ -21,7 +21,7 @@ FIELDS = {f"ALEC_{name.upper()}" for name in Settings.model_fields}
 
 
 def _cli() -> Any:
-    """The click group of the commands `lab.cli_serve` registers."""
+    """The click group of the commands `cli.serve` registers."""
     app = typer.Typer()
     register(app)
     return typer.main.get_command(app)

@@ -24,7 +24,7 @@ from agent.presets import PRESETS
 from agent.spec import ControllerSpec
 from backend.executors import LocalExecutor
 from backend.validation import message
-from lab.cli_errors import validation_message
+from lab.errors import validation_message
 from lab.spec import ExperimentSpec
 from sim.spec import WORLD_PRESETS, WorldSpec
 from tests.backend.helpers import Api, make_settings, start_api

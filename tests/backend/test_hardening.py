@@ -55,7 +55,7 @@ def count(api: Api) -> int:
 
 
 def alec(*args: str | Path) -> Any:
-    from lab.cli import app
+    from cli.main import app
 
     return CliRunner().invoke(app, [str(a) for a in args], env={"COLUMNS": "200"})
 

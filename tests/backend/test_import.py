@@ -288,7 +288,7 @@ def live(tmp_path: Path, executor: LocalExecutor) -> Iterator[Live]:
 
 
 def alec(*args: str | Path, env: dict[str, str] | None = None) -> Any:
-    from lab.cli import app
+    from cli.main import app
 
     return CliRunner().invoke(app, [str(a) for a in args], env={"COLUMNS": "200", **(env or {})})
 
@@ -376,7 +376,7 @@ def test_the_alec_command_imports_a_gzip_file(live: Live, doc: Doc, tmp_path: Pa
     """The installed entry point in its own process, token from the environment."""
     packed = write(tmp_path / "random.json.gz", doc)
     run = subprocess.run(
-        [sys.executable, "-m", "lab.cli", "import", str(packed)],
+        [sys.executable, "-m", "cli.main", "import", str(packed)],
         env={**os.environ, "ALEC_API_URL": live.url, "ALEC_TOKEN": live.token},
         capture_output=True,
         text=True,
@@ -392,18 +392,20 @@ def test_the_alec_command_imports_a_gzip_file(live: Live, doc: Doc, tmp_path: Pa
 
 def test_serve_imports_results_at_start_once(paused_api: Api, doc: Doc, tmp_path: Path) -> None:
     """`alec serve --import DIR` (as `make run` loads the committed reproduction) stores each
-    file once; a second start finds them imported; a bad file names itself and exits 2."""
-    import typer
+    file once; a second start finds them imported; a bad file names itself (`alec serve`
+    prints it and exits 2)."""
+    from backend.server import StartupImportError, import_results
 
-    from backend.cli import _import_results
+    said: list[str] = []
 
     results = tmp_path / "gadanho2003-3x2000"
     results.mkdir()
     path = results / "random.json.gz"
     path.write_bytes(gzip.compress(json.dumps(doc).encode()))
     before = count(paused_api)
-    _import_results(paused_api.services, [path])
-    _import_results(paused_api.services, [path])
+    import_results(paused_api.services, [path], said.append)
+    import_results(paused_api.services, [path], said.append)
+    assert said == [f"imported {path} as experiment {before + 1}"]
     assert count(paused_api) == before + 1
     listed = paused_api.client.get("/api/experiments").json()["data"][0]
     assert listed["name"] == "random (gadanho2003-3x2000)"
@@ -411,7 +413,6 @@ def test_serve_imports_results_at_start_once(paused_api: Api, doc: Doc, tmp_path
 
     bad = results / "bad.json.gz"
     bad.write_bytes(gzip.compress(json.dumps({**doc, "trials": doc["trials"][:1]}).encode()))
-    with pytest.raises(typer.Exit) as exit_info:
-        _import_results(paused_api.services, [bad])
-    assert exit_info.value.exit_code == 2
+    with pytest.raises(StartupImportError, match=r"^--import .*bad\.json\.gz: trials: expected"):
+        import_results(paused_api.services, [bad], said.append)
     assert count(paused_api) == before + 1

@@ -10,7 +10,7 @@ from typing import Any
 import pytest
 from typer.testing import CliRunner
 
-from lab.cli import app
+from cli.main import app
 from lab.report import read_document
 from lab.reproduce import REPRODUCTION_WORLD, Plan, ReproductionError, paper_controllers, reproduce
 from lab.results import document, run_experiment

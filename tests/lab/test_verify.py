@@ -15,7 +15,7 @@ from typing import Any
 import pytest
 from typer.testing import CliRunner
 
-from lab.cli import app
+from cli.main import app
 from lab.verify import Mismatch, VerifyError, compare_period, verification_plan
 
 runner = CliRunner()

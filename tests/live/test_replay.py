@@ -10,7 +10,7 @@ import pytest
 
 from agent.goals import describe_events
 from agent.spec import BEHAVIOURS, INPUTS
-from lab.cli import save_bundle
+from lab.bundle import save_bundle
 from live.replay import TRAIL_STEPS, Replay
 from live.session import default_start
 from live.source import SourceError, bundle_source

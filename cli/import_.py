@@ -15,7 +15,7 @@ from typing import Annotated, Any, Final
 
 import typer
 
-from lab.cli_errors import fail
+from cli.errors import fail
 
 DEFAULT_SERVER: Final = "http://127.0.0.1:8000"
 """Where `alec serve` listens by default (ALEC_HOST 127.0.0.1, ALEC_PORT 8000)."""

@@ -1,18 +1,17 @@
 """`alec live`: the viser live view on its own (watch and replay stored trials).
 
-The implementation lives in `live`, imported inside the command body: `lab` sits below `live`
-in the import direction (and never imports viser at module level).
+The implementation lives in `live`, imported inside the command body so that the rest of the
+CLI starts without viser.
 """
 
 from __future__ import annotations
 
-import importlib
 from pathlib import Path
 from typing import Annotated
 
 import typer
 
-from lab.cli_errors import fail
+from cli.errors import fail
 
 
 def register(app: typer.Typer) -> None:
@@ -48,14 +47,13 @@ def register(app: typer.Typer) -> None:
         """Serve the live view on 127.0.0.1: pick an experiment, a trial and a stored checkpoint
         (or follow a running trial) and watch its deterministic replay. Remote browsers reach
         it through `alec serve`'s /live/."""
-        server = importlib.import_module("live.server")
-        source_mod = importlib.import_module("live.source")
+        from live.server import PortInUseError, serve_forever
+        from live.source import CheckpointSource, HttpSource, SourceError, bundle_source
+
         try:
-            source = (
-                source_mod.bundle_source(bundle)
-                if bundle is not None
-                else source_mod.HttpSource(api, token)
+            source: CheckpointSource = (
+                bundle_source(bundle) if bundle is not None else HttpSource(api, token)
             )
-            server.serve_forever(source, port)
-        except (server.PortInUseError, source_mod.SourceError) as e:
+            serve_forever(source, port)
+        except (PortInUseError, SourceError) as e:
             fail(str(e))

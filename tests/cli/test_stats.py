@@ -1,4 +1,4 @@
-"""Tests of the `alec compare` and `alec report` commands (lab.cli_stats)."""
+"""Tests of the `alec compare` and `alec report` commands (cli.stats)."""
 
 from __future__ import annotations
 
@@ -11,7 +11,7 @@ import pytest
 import typer
 from typer.testing import CliRunner
 
-from lab import cli_stats
+from cli import stats as cli_stats
 from lab.report import load_results
 from lab.stats import PAPER_PERMUTATIONS, ranova, summary
 

@@ -7,14 +7,16 @@ period and indicator is printed), 2 bad input (one line naming the problem).
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Annotated, Final
+from typing import TYPE_CHECKING, Annotated, Final
 
 import typer
 from rich.console import Console
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
 
-from lab.cli_errors import fail
-from lab.verify import Mismatch, VerifyError, verification_plan, verify_trials
+from cli.errors import fail
+
+if TYPE_CHECKING:
+    from lab.verify import Mismatch
 
 MISMATCH: Final = 1
 """The exit code of a file whose re-simulation differs."""
@@ -25,6 +27,7 @@ def verify(
 ) -> None:
     """Re-simulate every trial of FILE and compare every period's indicators with the file's."""
     from lab.report import ResultsFormatError, read_document
+    from lab.verify import VerifyError, verification_plan, verify_trials
 
     try:
         plan = verification_plan(read_document(file))

@@ -1,15 +1,11 @@
-"""The `alec` command line: run experiments headless, list presets, benchmark, compare, report,
-import results into the service.
-
-Bad input exits with code 2 and one line on stderr naming the field and the problem.
-"""
+"""`alec run`: an experiment headless, its per-period indicators and the summary."""
 
 from __future__ import annotations
 
 import json
 import sys
 from pathlib import Path
-from typing import Annotated, Any
+from typing import TYPE_CHECKING, Annotated, Any
 
 import numpy as np
 import typer
@@ -18,20 +14,16 @@ from rich.console import Console
 from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
 from rich.table import Table
 
-from agent.presets import PRESETS, get_preset
+from agent.presets import get_preset
 from agent.spec import ControllerSpec
-from lab import cli_import, cli_reproduce, cli_stats, cli_verify
-from lab.cli_errors import fail, validation_message
-from lab.results import document, run_experiment
-from lab.runner import pack_arrays, unpack_arrays
+from cli.errors import fail
+from lab.errors import validation_message
 from lab.spec import INDICATORS, ExperimentSpec
 from sim.spec import DEFAULT_WORLD, WorldSpec, world_preset
 
-app = typer.Typer(
-    help="ALEC Lab: reproduce and extend Gadanho's ALEC (JMLR 2003) robot-learning experiments.",
-    no_args_is_help=True,
-    pretty_exceptions_enable=False,
-)
+if TYPE_CHECKING:
+    from lab.bundle import Bundle
+
 err = Console(stderr=True)
 out = Console()
 
@@ -83,41 +75,17 @@ def build_experiment(ctrl: ControllerSpec, world: WorldSpec, **fields: Any) -> E
         fail(validation_message(e))
 
 
-# --- checkpoint bundles (all trials of a run, plus what they recorded) -------------------------
+def _load_bundle(path: Path) -> Bundle:
+    from lab.bundle import BundleError, load_bundle
 
-
-def save_bundle(
-    path: Path, exp: ExperimentSpec, name: str, logs: list[Any], cps: dict[int, bytes]
-) -> None:
-    meta = {
-        "controller": name,
-        "spec": exp.model_dump(mode="json"),
-        "periods": {str(t.index): t.periods for t in logs},
-    }
-    path.write_bytes(
-        pack_arrays(meta, {f"t{i}": np.frombuffer(b, dtype=np.uint8) for i, b in cps.items()})
-    )
-
-
-def load_bundle(
-    path: Path,
-) -> tuple[str, ExperimentSpec, dict[int, bytes], dict[int, list[dict[str, float]]]]:
     try:
-        meta, arrays = unpack_arrays(path.read_bytes())
+        return load_bundle(path)
     except FileNotFoundError:
         fail(f"--resume: no such file {path}")
-    except (ValueError, KeyError, OSError) as e:
+    except (BundleError, OSError) as e:
         fail(f"--resume: {path} is not an alec checkpoint ({e})")
-    cps = {int(n[1:]): a.tobytes() for n, a in arrays.items() if n.startswith("t")}
-    exp = ExperimentSpec.model_validate(meta["spec"])
-    periods = {int(k): v for k, v in meta["periods"].items()}
-    return meta["controller"], exp, cps, periods
 
 
-# --- commands ----------------------------------------------------------------------------------
-
-
-@app.command()
 def run(
     controller: Annotated[
         str | None, typer.Option(help="A preset name (see `alec presets`).")
@@ -156,13 +124,17 @@ def run(
     ] = None,
 ) -> None:
     """Run an experiment headless: per-period indicators and the summary (last 500,000 steps)."""
+    from lab.bundle import save_bundle
+    from lab.results import document, run_experiment
+
     if batch_size < 1:
         fail("--batch-size: must be at least 1")
     resume_state = None
     if resume is not None:
-        name, exp, cps, periods = load_bundle(resume)
-        indices = sorted(cps)
-        resume_state = (cps, periods)
+        bundle = _load_bundle(resume)
+        name, exp = bundle.controller, bundle.spec
+        indices = sorted(bundle.checkpoints)
+        resume_state = (bundle.checkpoints, bundle.periods)
     else:
         ctrl = load_controller(controller, spec)
         name = controller or ctrl.name
@@ -196,7 +168,7 @@ def run(
             resume=resume_state,
         )
     if save_checkpoint is not None:
-        save_bundle(save_checkpoint, exp, name, logs, cps)
+        save_bundle(save_checkpoint, exp, name, [(t.index, t.periods) for t in logs], cps)
     if dump_rules is not None:
         rules = {"trials": [{"index": t.index, "rules": t.rules or []} for t in logs]}
         dump_rules.write_text(json.dumps(rules, indent=1))
@@ -234,81 +206,6 @@ def print_results(doc: dict[str, Any]) -> None:
     )
 
 
-@app.command()
-def presets(
-    json_out: Annotated[bool, typer.Option("--json", help="Print as JSON.")] = False,
-) -> None:
-    """List the controller presets with the paper table and row each reproduces (diagnostic
-    presets probe the world and are not controllers of the paper)."""
-    if json_out:
-        rows = [
-            {
-                "name": p.name,
-                "description": p.description,
-                "paper_ref": p.paper_ref,
-                "diagnostic": p.diagnostic,
-                "spec": p.spec.model_dump(mode="json"),
-            }
-            for p in PRESETS.values()
-        ]
-        sys.stdout.write(json.dumps(rows, indent=1) + "\n")
-        return
-    table = Table(title="controller presets")
-    for col in ("name", "paper", "description"):
-        table.add_column(col)
-    for p in PRESETS.values():
-        table.add_row(p.name, p.paper_ref, p.description)
-    out.print(table)
-
-
-@app.command()
-def bench(
-    controller: Annotated[str, typer.Option(help="Preset to benchmark.")] = "random",
-    json_out: Annotated[bool, typer.Option("--json", help="Print as JSON.")] = False,
-    seconds: Annotated[float, typer.Option(help="Time budget per measurement.")] = 6.0,
-) -> None:
-    """Trial-steps per second on one core: batched at N = 1 and N = 100, and the naive reference."""
-    from lab.bench import run_bench
-
-    try:
-        get_preset(controller)
-    except KeyError as e:
-        fail(f"--controller: {e.args[0]}")
-    results = run_bench(controller, seconds)
-    if json_out:
-        sys.stdout.write(json.dumps({"results": results}) + "\n")
-        return
-    table = Table(title=f"alec bench --controller {controller}")
-    for col in ("mode", "trials", "trial-steps/s", "× naive"):
-        table.add_column(col, justify="right")
-    naive = next(r["trial_steps_per_s"] for r in results if r["mode"] == "naive")
-    for r in results:
-        table.add_row(
-            r["mode"],
-            str(r["trials"]),
-            f"{r['trial_steps_per_s']:,.0f}",
-            f"{r['trial_steps_per_s'] / naive:.1f}",
-        )
-    out.print(table)
-
-
-cli_stats.register(app)
-cli_import.register(app)
-cli_reproduce.register(app)
-cli_verify.register(app)
-
-
-def _register_optional() -> None:
-    """Commands whose code lives above `lab` in the import direction (imported lazily)."""
-    import importlib.util
-
-    for mod in ("lab.cli_serve", "lab.cli_live"):
-        if importlib.util.find_spec(mod) is not None:
-            importlib.import_module(mod).register(app)
-
-
-_register_optional()
-
-
-if __name__ == "__main__":  # `python -m lab.cli …` (the Makefile) as well as the `alec` script
-    app()
+def register(app: typer.Typer) -> None:
+    """Add `run` to the `alec` CLI."""
+    app.command("run")(run)

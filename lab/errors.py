@@ -1,23 +1,15 @@
-"""How every `alec` command reports bad input: one line on stderr, exit code 2."""
+"""How a validation problem names its field: pydantic's errors as one line, `field.path: problem`.
+
+The command line prints it after `error:`; the API's 422 bodies split the same way
+(`backend/validation.py`).
+"""
 
 from __future__ import annotations
 
 import re
-import sys
-from typing import Final, NoReturn
+from typing import Final
 
-import typer
 from pydantic import ValidationError
-
-USAGE_ERROR: Final = 2
-"""The exit code of bad input."""
-
-
-def fail(message: str) -> NoReturn:
-    """`error: message` as one line on stderr (whitespace folded), then exit 2."""
-    sys.stderr.write(f"error: {' '.join(message.split())}\n")
-    raise typer.Exit(USAGE_ERROR)
-
 
 FIELD_MESSAGE: Final = re.compile(r"^(?:Value error, )?([A-Za-z_]\w*)(\[\d+\])?: (.+)$", re.S)
 """A model validator's 'field: problem' (or 'field[i]: problem') message: it names the field."""

@@ -4,18 +4,24 @@ from __future__ import annotations
 
 import sys
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, Final
 
 import typer
 from pydantic import ValidationError
 
 from agent.presets import PRESETS
-from lab.cli_errors import fail, validation_message
-from lab.reproduce import REPRODUCTION_WORLD, Plan, ReproductionError, paper_controllers, reproduce
-from sim.spec import WORLD_PRESETS
+from cli.errors import fail
+from lab.errors import validation_message
+from sim.spec import DEFAULT_WORLD, WORLD_PRESETS
+
+REPRODUCTION_WORLD: Final = DEFAULT_WORLD
+"""= lab.reproduce.REPRODUCTION_WORLD (repeated here so that `alec --help` does not import the
+runner; a test checks they agree)."""
 
 
 def _controllers(only: str | None) -> tuple[str, ...]:
+    from lab.reproduce import paper_controllers
+
     if only is None:
         return tuple(paper_controllers())
     names = tuple(n.strip() for n in only.split(",") if n.strip())
@@ -46,6 +52,8 @@ def reproduce_cmd(
     ] = False,
 ) -> None:
     """Run what is missing of the paper's Tables 3–5 (resumable: finished work is skipped)."""
+    from lab.reproduce import Plan, ReproductionError, reproduce
+
     if chunk < 1:
         fail("--chunk: must be at least 1")
     if jobs < 1:

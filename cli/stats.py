@@ -13,7 +13,7 @@ from typing import TYPE_CHECKING, Annotated, Any, Final
 
 import typer
 
-from lab.cli_errors import fail
+from cli.errors import fail
 from lab.spec import INDICATORS
 
 if TYPE_CHECKING:

@@ -9,7 +9,7 @@ from typing import Any
 import pytest
 from typer.testing import CliRunner
 
-from lab.cli import app
+from cli.main import app
 
 runner = CliRunner()
 SMALL = ["--trials", "3", "--steps", "2000", "--period", "500", "--seed", "5"]
@@ -156,12 +156,12 @@ def test_bench_json_reports_batched_and_naive(controller: str) -> None:
 
 
 def test_module_entry_point_runs_the_cli() -> None:
-    """`python -m lab.cli` must run the app (an import alone would silently do nothing)."""
+    """`python -m cli.main` must run the app (an import alone would silently do nothing)."""
     import subprocess
     import sys
 
     res = subprocess.run(
-        [sys.executable, "-m", "lab.cli", "presets", "--json"],
+        [sys.executable, "-m", "cli.main", "presets", "--json"],
         capture_output=True,
         text=True,
         timeout=120,
@@ -169,3 +169,51 @@ def test_module_entry_point_runs_the_cli() -> None:
     )
     assert res.returncode == 0, res.stderr
     assert any(p["name"] == "alec-ii" for p in json.loads(res.stdout))
+
+
+def test_help_and_presets_start_without_the_heavy_stack() -> None:
+    """`alec --help` and `alec presets` import neither torch, numba nor the web stack or viser:
+    what the other commands need is imported inside them."""
+    import subprocess
+    import sys
+
+    heavy = ("torch", "numba", "pymunk", "scipy", "matplotlib", "backend", "live", "fastapi")
+    code = (
+        "import sys\n"
+        "from typer.testing import CliRunner\n"
+        "from cli.main import app\n"
+        "for args in (['--help'], ['presets', '--json']):\n"
+        "    assert CliRunner().invoke(app, args).exit_code == 0, args\n"
+        f"print(' '.join(m for m in {heavy!r} if m in sys.modules))\n"
+    )
+    res = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, timeout=120, check=False
+    )
+    assert res.returncode == 0, res.stderr
+    assert res.stdout.strip() == ""
+
+
+def test_the_cli_default_world_is_the_reproductions() -> None:
+    from cli.reproduce import REPRODUCTION_WORLD
+    from lab import reproduce
+
+    assert REPRODUCTION_WORLD == reproduce.REPRODUCTION_WORLD
+
+
+def test_serve_names_a_bad_import_file_in_one_line_and_exits_2(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """The service's startup error (a results file it cannot import) becomes `alec serve`'s
+    one line and exit code 2."""
+    from backend import server
+
+    bad = tmp_path / "bad.json"
+    bad.write_text("{}")
+
+    def refuse(**kwargs: Any) -> None:
+        raise server.StartupImportError(f"--import {kwargs['imports'][0]}: spec: Field required")
+
+    monkeypatch.setattr(server, "run_server", refuse)
+    res = runner.invoke(app, ["serve", "--import", str(bad)])
+    assert res.exit_code == 2
+    assert res.stderr == f"error: --import {bad}: spec: Field required\n"

@@ -1,19 +1,18 @@
 """`alec serve` and `alec token create`: the experiment service's commands.
 
-The implementation lives in `backend.cli`, imported inside the command bodies: `lab` never
-imports the web stack at module level (and the import-linter contract forbids lab → backend).
+The implementation lives in `backend.server`, imported inside the command bodies so that the
+rest of the CLI starts without the web stack; this module prints and picks the exit codes.
 """
 
 from __future__ import annotations
 
-import importlib
 from enum import StrEnum
 from pathlib import Path
 from typing import Annotated
 
 import typer
 
-from lab.cli_errors import fail
+from cli.errors import fail
 
 
 class ExecutorKind(StrEnum):
@@ -24,10 +23,6 @@ class ExecutorKind(StrEnum):
 class RoleName(StrEnum):
     submit = "submit"
     admin = "admin"
-
-
-def _backend_cli():  # type: ignore[no-untyped-def]
-    return importlib.import_module("backend.cli")
 
 
 def _result_files(paths: list[Path]) -> list[Path]:
@@ -75,14 +70,21 @@ def register(app: typer.Typer) -> None:
         ] = None,
     ) -> None:
         """Start the API, the dispatcher and the executor (one command, one machine)."""
-        _backend_cli().run_server(
-            host=host,
-            port=port,
-            workers=workers,
-            executor=executor.value if executor else None,
-            demo=demo,
-            imports=_result_files(import_results or []),
-        )
+        from backend.server import StartupImportError, run_server
+
+        try:
+            run_server(
+                host=host,
+                port=port,
+                workers=workers,
+                executor=executor.value if executor else None,
+                demo=demo,
+                imports=_result_files(import_results or []),
+                echo=typer.echo,
+                warn=lambda line: typer.echo(line, err=True),
+            )
+        except StartupImportError as exc:
+            fail(str(exc))
 
     token_app = typer.Typer(help="API tokens.", no_args_is_help=True)
 
@@ -92,6 +94,10 @@ def register(app: typer.Typer) -> None:
         name: Annotated[str | None, typer.Option(help="A label for the token.")] = None,
     ) -> None:
         """Create an API token; it is printed once, alone on the last line (stored hashed)."""
-        _backend_cli().create_token(role=role.value, name=name)
+        from backend.server import create_token
+
+        rec, token = create_token(role=role.value, name=name)
+        typer.echo(f"created {role.value} token {rec.id}; it is shown only once:", err=True)
+        typer.echo(token)
 
     app.add_typer(token_app, name="token")
