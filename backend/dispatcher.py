@@ -32,16 +32,9 @@ from typing import Any
 from pydantic import ValidationError
 
 from backend.broker import Broker
-from backend.executors import (
-    Executor,
-    JobEvent,
-    JobFailed,
-    JobFinished,
-    JobSpec,
-    Message,
-    next_job_id,
-)
+from backend.executors import Executor
 from backend.models import utcnow
+from backend.protocol import JobEvent, JobFailed, JobFinished, JobSpec, Message, next_job_id
 from backend.settings import Settings
 from backend.store import TERMINAL, ExperimentRecord, PeriodRow, Progress, Store
 from backend.versions import code_version
@@ -145,7 +138,6 @@ class Counters:
     """Process-lifetime counters for /metrics."""
 
     period_results_written: int = 0
-    batch_events: int = 0
     batches_retried: int = 0
     periods_resumed: int = 0
     """Trial-periods not recomputed on retries and restarts, thanks to checkpoints."""
@@ -417,7 +409,6 @@ class Dispatcher:
         )
         self.counters.store_seconds += time.perf_counter() - started
         self.counters.period_results_written += len(rows)
-        self.counters.batch_events += 1
         if ev.trial_steps_per_s > 0:
             steps = len(rows) * self._period_steps(job.batch.experiment_id)
             self.counters.worker_seconds += steps / float(ev.trial_steps_per_s)

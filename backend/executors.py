@@ -11,55 +11,31 @@
 from __future__ import annotations
 
 import contextlib
-import itertools
 import logging
 import multiprocessing as mp
 import os
 import threading
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from multiprocessing.connection import Connection, wait
-from typing import Any, Protocol
+from typing import TYPE_CHECKING, Any, Protocol
+
+from backend.protocol import (
+    CancelJob,
+    FromWorker,
+    JobEvent,
+    JobFailed,
+    JobFinished,
+    JobSpec,
+    Message,
+    StopWorker,
+    WorkerReady,
+)
+
+if TYPE_CHECKING:
+    from lab.runner import BatchEvent
 
 log = logging.getLogger("alec.executor")
-
-
-@dataclass(frozen=True)
-class JobSpec:
-    """One batch: trials `indices` of an experiment, optionally resumed from checkpoints."""
-
-    job_id: int
-    spec_json: dict[str, Any]
-    indices: tuple[int, ...]
-    resume: dict[int, bytes] | None
-    checkpoint_every: int
-
-
-@dataclass(frozen=True)
-class JobEvent:
-    job_id: int
-    event: Any  # lab.runner.BatchEvent
-
-
-@dataclass(frozen=True)
-class JobFailed:
-    job_id: int
-    error: str
-
-
-@dataclass(frozen=True)
-class JobFinished:
-    job_id: int
-
-
-Message = JobEvent | JobFailed | JobFinished
-
-_job_ids = itertools.count(1)
-
-
-def next_job_id() -> int:
-    """Job ids are unique per process, so an executor can outlive a dispatcher."""
-    return next(_job_ids)
 
 
 Sink = Callable[[Message], None]
@@ -143,16 +119,8 @@ class LocalExecutor:
             slot.job_id = job.job_id
             jobs = slot.jobs
         assert jobs is not None
-        msg = (
-            "run",
-            job.job_id,
-            job.spec_json,
-            list(job.indices),
-            job.resume,
-            job.checkpoint_every,
-        )
         try:
-            jobs.send(msg)
+            jobs.send(job)
         except OSError as exc:  # the worker died between start and send
             self._sink(JobFailed(job.job_id, f"could not hand the batch to a worker: {exc}"))
 
@@ -162,7 +130,7 @@ class LocalExecutor:
             jobs = slot.jobs if slot else None
         if jobs is not None:
             with contextlib.suppress(OSError):
-                jobs.send(("cancel", job_id))
+                jobs.send(CancelJob(job_id))
 
     def shutdown(self) -> None:
         self._stopping = True
@@ -174,7 +142,7 @@ class LocalExecutor:
                 continue
             try:
                 if slot.job_id is None and slot.jobs is not None:
-                    slot.jobs.send(("stop",))
+                    slot.jobs.send(StopWorker())
                 else:
                     slot.proc.terminate()
             except OSError:
@@ -223,20 +191,18 @@ class LocalExecutor:
                     continue
                 self._deliver(slot, msg)
 
-    def _deliver(self, slot: _Slot, msg: tuple[Any, ...]) -> None:
-        kind = msg[0]
-        if kind == "ready":
+    def _deliver(self, slot: _Slot, msg: FromWorker) -> None:
+        if isinstance(msg, WorkerReady):
             with self._state.lock:
                 slot.ready = True
             return
-        job_id = msg[1]
-        if kind == "event":
-            self._sink(JobEvent(job_id, msg[2]))
+        if isinstance(msg, JobEvent):
+            self._sink(msg)
             return
         with self._state.lock:
-            if slot.job_id == job_id:
+            if slot.job_id == msg.job_id:
                 slot.job_id = None
-        self._sink(JobFinished(job_id) if kind == "finished" else JobFailed(job_id, msg[2]))
+        self._sink(msg)
 
     def _died(self, slot: _Slot) -> None:
         proc = slot.proc
@@ -268,7 +234,7 @@ def _ray_run_batch(
     indices: list[int],
     resume: dict[int, bytes] | None,
     checkpoint_every: int,
-) -> Any:
+) -> Iterator[BatchEvent]:
     from backend.worker import run_job, single_thread
 
     single_thread()

@@ -15,7 +15,22 @@ import time
 import traceback
 from collections.abc import Callable, Iterator
 from multiprocessing.connection import Connection
-from typing import Any
+from typing import TYPE_CHECKING, Any
+
+from backend.protocol import (
+    CancelJob,
+    FromWorker,
+    JobEvent,
+    JobFailed,
+    JobFinished,
+    JobSpec,
+    StopWorker,
+    ToWorker,
+    WorkerReady,
+)
+
+if TYPE_CHECKING:
+    from lab.runner import BatchEvent
 
 
 def single_thread() -> None:
@@ -39,10 +54,10 @@ def _watch_parent(parent_pid: int) -> None:
 
 def _cancelled(jobs: Connection, job_id: int) -> bool:
     while jobs.poll():
-        msg = jobs.recv()
-        if msg[0] == "stop":
+        msg: ToWorker = jobs.recv()
+        if isinstance(msg, StopWorker):
             os._exit(0)
-        if msg[0] == "cancel" and msg[1] == job_id:
+        if isinstance(msg, CancelJob) and msg.job_id == job_id:
             return True
     return False
 
@@ -53,7 +68,7 @@ def run_job(
     resume: dict[int, bytes] | None,
     checkpoint_every: int,
     stop: Callable[[], bool] | None = None,
-) -> Iterator[Any]:
+) -> Iterator[BatchEvent]:
     """The event iterator of one batch (shared by the local and the Ray executor)."""
     from lab.runner import run_batch
     from lab.spec import ExperimentSpec
@@ -64,31 +79,36 @@ def run_job(
     )
 
 
+def _send(events: Connection, msg: FromWorker) -> None:
+    events.send(msg)
+
+
 def main(jobs: Connection, events: Connection, parent_pid: int) -> None:
-    """Worker loop: ("run", job_id, spec, indices, resume, every) -> ("event", job_id, ev)…,
-    then ("finished", job_id) or ("failed", job_id, traceback)."""
+    """Worker loop: a JobSpec -> a JobEvent per period, then JobFinished or JobFailed (with
+    the traceback); StopWorker (or the pipe's end) exits (`backend.protocol`)."""
     single_thread()
     threading.Thread(target=_watch_parent, args=(parent_pid,), daemon=True).start()
     import lab.runner  # pay the import (torch, numba) before the first job
 
     del lab.runner
-    events.send(("ready", os.getpid()))
+    _send(events, WorkerReady(os.getpid()))
     while True:
         try:
-            msg = jobs.recv()
+            msg: ToWorker = jobs.recv()
         except EOFError:
             return
-        if msg[0] == "stop":
+        if isinstance(msg, StopWorker):
             return
-        if msg[0] != "run":
-            continue
-        _, job_id, spec_json, indices, resume, every = msg
+        if not isinstance(msg, JobSpec):
+            continue  # a cancel for a batch that has ended
+        job_id = msg.job_id
         try:
             stop = functools.partial(_cancelled, jobs, job_id)
-            for ev in run_job(spec_json, indices, resume, every, stop):
-                events.send(("event", job_id, ev))
-            events.send(("finished", job_id))
+            indices = list(msg.indices)
+            for ev in run_job(msg.spec_json, indices, msg.resume, msg.checkpoint_every, stop):
+                _send(events, JobEvent(job_id, ev))
+            _send(events, JobFinished(job_id))
         except (BrokenPipeError, EOFError):
             return
         except Exception:
-            events.send(("failed", job_id, traceback.format_exc(limit=20)))
+            _send(events, JobFailed(job_id, traceback.format_exc(limit=20)))
