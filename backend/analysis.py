@@ -13,7 +13,7 @@ from typing import Any
 import numpy as np
 
 from lab import stats as lab_stats
-from lab.spec import INDICATORS
+from lab.indicators import INDICATORS
 from lab.stats import Z95
 
 

@@ -28,6 +28,7 @@ from backend.schemas import (
 )
 from backend.store import ExperimentRecord, Store
 from lab import claims
+from lab.indicators import INDICATORS
 from lab.paper import PAPER_END_STATES, TABLES, Text, Value
 from lab.report import (
     END_STATES,
@@ -40,7 +41,6 @@ from lab.report import (
 )
 from lab.reproduce import REPRODUCTION_WORLD, paper_controllers
 from lab.results import end_state
-from lab.spec import INDICATORS
 from lab.stats import format_p
 
 NOTES = Path(__file__).resolve().parent.parent / "docs" / "reproduction-notes.md"

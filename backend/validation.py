@@ -20,7 +20,7 @@ from agent.spec import ControllerSpec
 from backend.schemas import ExperimentCreate
 from backend.store import PeriodRow
 from lab.errors import FIELD_MESSAGE
-from lab.indicators import indicator_ranges, out_of_range
+from lab.indicators import OPTIONAL_INDICATORS, STORED_INDICATORS, indicator_ranges, out_of_range
 from lab.spec import ExperimentSpec, trial_seed
 from sim.spec import WORLD_PRESETS, WorldSpec, storable_text, world_preset
 
@@ -142,11 +142,6 @@ def build_spec(body: ExperimentCreate) -> tuple[ExperimentSpec, str | None, str]
 
 # -- results documents (POST /api/experiments/import) ---------------------------------------------
 
-STORED_INDICATORS: Final = ("reinforcement", "energy", "distance", "distance_mm", "collisions")
-"""What a worker stores per trial × period (`lab.indicators.period_values`, in its order); an
-imported document's periods carry the same, `reinforcement` possibly absent from all of them.
-Other keys of a period are not stored."""
-OPTIONAL_INDICATORS: Final = frozenset({"reinforcement"})
 MAX_PROBLEMS: Final = 20
 """A results document reports at most this many problems at once."""
 TEXT_LIMIT: Final = 100
@@ -300,6 +295,7 @@ def _check_trials(
         and any(isinstance(p, dict) and "reinforcement" in p for p in t["periods"])
         for t in trials
     )
+    # the stored indicators (other keys of a period are not stored)
     names = [n for n in STORED_INDICATORS if with_r or n not in OPTIONAL_INDICATORS]
     ranges = indicator_ranges(spec.controller)
     seen: dict[int, int] = {}

@@ -18,7 +18,8 @@ from agent.presets import get_preset
 from agent.spec import ControllerSpec
 from cli.errors import fail
 from lab.errors import validation_message
-from lab.spec import INDICATORS, ExperimentSpec
+from lab.indicators import INDICATORS
+from lab.spec import ExperimentSpec
 from sim.spec import DEFAULT_WORLD, WorldSpec, world_preset
 
 if TYPE_CHECKING:

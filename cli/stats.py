@@ -14,7 +14,7 @@ from typing import TYPE_CHECKING, Annotated, Any, Final
 import typer
 
 from cli.errors import fail
-from lab.spec import INDICATORS
+from lab.indicators import INDICATORS
 
 if TYPE_CHECKING:
     from lab.report import Results

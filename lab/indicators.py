@@ -1,77 +1,93 @@
-"""The paper's per-period indicators (§5.3, spec §9), accumulated in place for the batch.
+"""The per-period indicators: one definition that the runner's output, results files, the
+report, the API's range checks and the dashboard's labels all read (§5.3, spec §9).
 
-Reinforcement: mean φ over the steps of the period. Energy: mean energy. Collisions: % of steps
-with BUMP. Distance: every `window` steps the diagonal of the axis-aligned bounding box of the
-positions visited in those steps; the indicator is the mean diagonal over the period, in mm and in
-the paper's unit (spec §3.2-3, D2).
+Reinforcement: mean φ over the steps of the period. Energy: mean energy level. Collisions: % of
+steps with BUMP. Distance: the mean diagonal of the bounding box of the positions of each
+`distance_window` steps, in the paper's unit and in mm (spec §3.2-3, D2). The kernel that
+accumulates them in the hot loop is `lab.accumulators`.
 """
 
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
+from types import MappingProxyType
+from typing import TYPE_CHECKING, Final
 
-import numpy as np
-from numba import njit
+if TYPE_CHECKING:
+    import numpy as np
 
-from agent.spec import ControllerSpec
-
-# Accumulator columns.
-A_PHI, A_ENERGY, A_BUMPS, A_DIAG, A_WINDOWS, A_X0, A_X1, A_Y0, A_Y1, A_STEPS = range(10)
-N_ACC = 10
-
-
-@njit(cache=True)
-def record_step(
-    acc: np.ndarray,
-    phi: np.ndarray,
-    energy: np.ndarray,
-    bump: np.ndarray,
-    x: np.ndarray,
-    y: np.ndarray,
-    window_end: bool,
-) -> None:
-    """Add one step of every trial to its accumulators."""
-    for i in range(acc.shape[0]):
-        a = acc[i]
-        a[A_PHI] += phi[i]
-        a[A_ENERGY] += energy[i]
-        if bump[i]:
-            a[A_BUMPS] += 1.0
-        a[A_STEPS] += 1.0
-        a[A_X0] = min(a[A_X0], x[i])
-        a[A_X1] = max(a[A_X1], x[i])
-        a[A_Y0] = min(a[A_Y0], y[i])
-        a[A_Y1] = max(a[A_Y1], y[i])
-        if window_end:
-            a[A_DIAG] += math.hypot(a[A_X1] - a[A_X0], a[A_Y1] - a[A_Y0])
-            a[A_WINDOWS] += 1.0
-            a[A_X0], a[A_X1], a[A_Y0], a[A_Y1] = 1e300, -1e300, 1e300, -1e300
+    from agent.spec import ControllerSpec
 
 
-def new_accumulators(n: int) -> np.ndarray:
-    acc = np.zeros((n, N_ACC))
-    reset(acc)
-    return acc
+@dataclass(frozen=True)
+class Indicator:
+    """One per-period indicator."""
+
+    name: str
+    """Its key in a period's values (results files, the API, the database)."""
+    unit: str
+    """What its number measures, in words."""
+    low: float | None
+    """The smallest value a period can have (None: unbounded, or, for reinforcement, set by the
+    controller: `indicator_ranges`)."""
+    high: float | None
+    """The largest value a period can have (None as for `low`)."""
+    paper: str | None = None
+    """Its column heading in the paper's Tables 3–5; None for an indicator the paper does not
+    report."""
+    title: str | None = None
+    """The title of its figure (the paper's indicators only)."""
+    optional: bool = False
+    """Absent from every period of a controller without well-being φ (EB-less runs may omit it);
+    every other indicator is in every period."""
+
+    @property
+    def axis(self) -> str:
+        """The y-axis label of its figure: name and unit."""
+        return f"{self.name} ({self.unit})"
 
 
-def reset(acc: np.ndarray) -> None:
-    acc[:] = 0.0
-    acc[:, A_X0] = acc[:, A_Y0] = 1e300
-    acc[:, A_X1] = acc[:, A_Y1] = -1e300
+INDICATOR_DEFS: Final = (
+    Indicator(
+        "reinforcement",
+        "mean well-being φ per step",
+        None,
+        None,
+        paper="Reinforcement",
+        title="Reinforcement",
+        optional=True,
+    ),
+    # [PAPER §5.3] the mean energy level, 0–1
+    Indicator("energy", "mean level, 0–1", 0.0, 1.0, paper="Energy", title="Energy"),
+    # a mean bounding-box diagonal: never negative
+    Indicator("distance", "paper unit ≈ 200 mm", 0.0, None, paper="Distance", title="Distance"),
+    Indicator("distance_mm", "mm", 0.0, None),
+    Indicator("collisions", "% of steps", 0.0, 100.0, paper="Collisions (%)", title="Collisions"),
+)
+"""Every indicator a period stores, in the order a worker writes them."""
+BY_NAME: Final = MappingProxyType({i.name: i for i in INDICATOR_DEFS})
+STORED_INDICATORS: Final = tuple(i.name for i in INDICATOR_DEFS)
+"""What a worker stores per trial × period and a results file's periods carry."""
+INDICATORS: Final = tuple(i.name for i in INDICATOR_DEFS if i.paper is not None)
+"""The paper's four per-period indicators (§5.3), in report order."""
+REQUIRED_INDICATORS: Final = tuple(n for n in INDICATORS if not BY_NAME[n].optional)
+"""The paper's indicators every results file has."""
+OPTIONAL_INDICATORS: Final = frozenset(i.name for i in INDICATOR_DEFS if i.optional)
+INDICATOR_RANGES: Final = MappingProxyType(
+    {i.name: (i.low, i.high) for i in INDICATOR_DEFS if (i.low, i.high) != (None, None)}
+)
+"""The values each indicator can take (None: unbounded; reinforcement has no fixed range). A
+CI band drawn past them (energy above 1, negative collisions) shows values no trial can have,
+so figures clip their bands here; tables keep the unclipped mean ± CI."""
 
 
-def period_values(acc: np.ndarray, i: int, distance_unit_mm: float) -> dict[str, float]:
-    """Trial i's indicators for the period just accumulated."""
-    a = acc[i]
-    steps = a[A_STEPS]
-    diag = a[A_DIAG] / a[A_WINDOWS] if a[A_WINDOWS] else 0.0
-    return {
-        "reinforcement": float(a[A_PHI] / steps),
-        "energy": float(a[A_ENERGY] / steps),
-        "distance": float(diag / distance_unit_mm),
-        "distance_mm": float(diag),
-        "collisions": float(100.0 * a[A_BUMPS] / steps),
-    }
+def clip_to_range(indicator: str, values: np.ndarray) -> np.ndarray:
+    """`values` (band edges) clipped to the indicator's range; unchanged if it has none."""
+    import numpy as np
+
+    lo, hi = INDICATOR_RANGES.get(indicator, (None, None))
+    return np.clip(values, lo, hi) if lo is not None or hi is not None else values
 
 
 RANGE_TOLERANCE = 1e-9
@@ -101,13 +117,13 @@ def indicator_ranges(controller: ControllerSpec | None) -> dict[str, tuple[float
     """The closed range of each stored indicator: what import, `alec report` and `alec compare`
     accept (energy is a fraction, collisions a percentage of steps, distances are lengths)."""
     phi = reinforcement_bound(controller) + RANGE_TOLERANCE
-    return {
-        "reinforcement": (-phi, phi),
-        "energy": (0.0, 1.0 + RANGE_TOLERANCE),
-        "distance": (0.0, math.inf),
-        "distance_mm": (0.0, math.inf),
-        "collisions": (0.0, 100.0 + RANGE_TOLERANCE),
-    }
+    ranges = {"reinforcement": (-phi, phi)}
+    for i in INDICATOR_DEFS:
+        if i.name not in ranges:
+            lo = -math.inf if i.low is None else i.low
+            hi = math.inf if i.high is None else i.high + RANGE_TOLERANCE
+            ranges[i.name] = (lo, hi)
+    return ranges
 
 
 def out_of_range(name: str, value: float, ranges: dict[str, tuple[float, float]]) -> str | None:

@@ -23,7 +23,14 @@ from pydantic import ValidationError
 
 from agent.spec import ControllerSpec
 from lab.claims import Curves, claims_markdown, comparisons_markdown
-from lab.indicators import indicator_ranges, out_of_range
+from lab.indicators import (
+    BY_NAME,
+    INDICATORS,
+    REQUIRED_INDICATORS,
+    clip_to_range,
+    indicator_ranges,
+    out_of_range,
+)
 from lab.paper import (
     FIGURES,
     PAPER_END_STATES,
@@ -34,40 +41,15 @@ from lab.paper import (
     Text,
     Value,
 )
-from lab.spec import INDICATORS, clip_to_range
 from lab.stats import FloatArray, across_trials, curve_stats, summary
 
 if TYPE_CHECKING:
     from matplotlib.axes import Axes
 
-REQUIRED_INDICATORS: Final = ("energy", "distance", "collisions")
-"""Indicators every results file has; `reinforcement` is optional (not every controller has φ)."""
-
-INDICATOR_TITLES: Final = MappingProxyType(
-    {
-        "reinforcement": "Reinforcement",
-        "energy": "Energy",
-        "distance": "Distance",
-        "collisions": "Collisions",
-    }
-)
-INDICATOR_AXES: Final = MappingProxyType(
-    {
-        # [PAPER §5.3] the indicators' definitions; distance unit per spec §3.2-3 / D2.
-        "reinforcement": "reinforcement (mean well-being φ per step)",
-        "energy": "energy (mean level, 0–1)",
-        "distance": "distance (paper unit ≈ 200 mm)",
-        "collisions": "collisions (% of steps)",
-    }
-)
-TABLE_HEADINGS: Final = MappingProxyType(
-    {
-        "reinforcement": "Reinforcement",
-        "energy": "Energy",
-        "distance": "Distance",
-        "collisions": "Collisions (%)",
-    }
-)
+INDICATOR_TITLES: Final = MappingProxyType({n: str(BY_NAME[n].title) for n in INDICATORS})
+INDICATOR_AXES: Final = MappingProxyType({n: BY_NAME[n].axis for n in INDICATORS})
+TABLE_HEADINGS: Final = MappingProxyType({n: str(BY_NAME[n].paper) for n in INDICATORS})
+"""The paper's column heading of each indicator (`lab.indicators`)."""
 
 PRESET_COLORS: Final = MappingProxyType(
     {

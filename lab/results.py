@@ -16,11 +16,10 @@ from typing import Any
 
 import numpy as np
 
+from lab.indicators import STORED_INDICATORS
 from lab.runner import Batch, PeriodRecord
 from lab.spec import ExperimentSpec, trial_seed
 from lab.stats import summary as stats_summary
-
-SUMMARY_INDICATORS = ("reinforcement", "energy", "distance", "distance_mm", "collisions")
 
 
 @dataclass
@@ -47,7 +46,7 @@ def summarise(exp: ExperimentSpec, trials: Iterable[TrialLog]) -> dict[str, dict
     logs = list(trials)
     out: dict[str, dict[str, Any]] = {}
     k = exp.summary_periods()
-    for name in SUMMARY_INDICATORS:
+    for name in STORED_INDICATORS:
         values = np.array([[p[name] for p in t.periods] for t in logs], dtype=np.float64)
         if len(logs) >= 2:
             out[name] = dict(stats_summary(values, min(k, values.shape[1])))

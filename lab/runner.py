@@ -20,7 +20,7 @@ from typing import Any
 import numpy as np
 
 from agent.controller import BatchController
-from lab import indicators as ind
+from lab import accumulators as ind
 from lab.spec import ExperimentSpec, trial_seed
 from sim.world import BatchWorld
 

@@ -10,24 +10,6 @@ from pydantic import BaseModel, Field, model_validator
 from agent.spec import ControllerSpec
 from sim.spec import DEFAULT_WORLD, SPEC_CONFIG, WorldSpec, reject_loose_ints, world_preset
 
-INDICATORS = ("reinforcement", "energy", "distance", "collisions")
-"""The paper's four per-period indicators (§5.3), in report order."""
-INDICATOR_RANGES: dict[str, tuple[float | None, float | None]] = {
-    "energy": (0.0, 1.0),  # [PAPER §5.3] the mean energy level, 0–1
-    "collisions": (0.0, 100.0),  # % of the period's steps with BUMP
-    "distance": (0.0, None),  # a mean bounding-box diagonal: never negative
-    "distance_mm": (0.0, None),
-}
-"""The values each indicator can take (None: unbounded; reinforcement has no fixed range). A
-CI band drawn past them (energy above 1, negative collisions) shows values no trial can have,
-so figures clip their bands here; tables keep the unclipped mean ± CI."""
-
-
-def clip_to_range(indicator: str, values: np.ndarray) -> np.ndarray:
-    """`values` (band edges) clipped to the indicator's range; unchanged if it has none."""
-    lo, hi = INDICATOR_RANGES.get(indicator, (None, None))
-    return np.clip(values, lo, hi) if lo is not None or hi is not None else values
-
 
 class ExperimentSpec(BaseModel):
     """What `alec run` and `POST /api/experiments` take. Immutable once created."""

@@ -20,10 +20,11 @@ from typing import Any
 
 from pydantic import ValidationError
 
+from lab.indicators import INDICATORS, STORED_INDICATORS
 from lab.runner import run_batch
-from lab.spec import INDICATORS, ExperimentSpec, trial_seed
+from lab.spec import ExperimentSpec, trial_seed
 
-COMPARED = (*INDICATORS, "distance_mm")
+COMPARED = (*INDICATORS, *(n for n in STORED_INDICATORS if n not in INDICATORS))
 """The per-period indicators compared (those the file has; `reinforcement` may be absent)."""
 
 

@@ -21,7 +21,7 @@ import numpy as np
 from agent.controller import BatchController
 from agent.goals import EV_TRIGGER, describe_events
 from agent.spec import BEHAVIOURS, INPUTS
-from lab import indicators as ind
+from lab import accumulators as ind
 from lab.runner import Batch, PeriodRecord
 from lab.spec import ExperimentSpec
 from sim.world import BatchWorld

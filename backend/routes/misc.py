@@ -35,7 +35,7 @@ from backend.schemas import (
 from backend.services import code_version
 from backend.store import ExperimentRecord, Store
 from lab import stats as lab_stats
-from lab.results import SUMMARY_INDICATORS
+from lab.indicators import STORED_INDICATORS
 
 api = APIRouter(prefix="/api", tags=["service"])
 MAX_EXPERIMENT_ID = 2**62
@@ -117,8 +117,8 @@ def compare(body: CompareRequest, store: StoreDep, cache: CacheDep, _read: ReadA
     cached = cache.get(key, revisions)
     if cached is not None:
         return Response(cached, media_type="application/json")
-    if body.indicator is not None and body.indicator not in SUMMARY_INDICATORS:
-        known = ", ".join(SUMMARY_INDICATORS)  # a name no experiment records, whatever its runs
+    if body.indicator is not None and body.indicator not in STORED_INDICATORS:
+        known = ", ".join(STORED_INDICATORS)  # a name no experiment records, whatever its runs
         raise _bad("indicator", f"{body.indicator!r} is not an indicator; known: {known}")
     check = _comparability(a_rec, b_rec)
     if not check.testable:

@@ -16,7 +16,7 @@ from typing import Any
 from agent.spec import BEHAVIOURS, INPUTS
 from lab import report
 from lab.paper import FIGURES, TABLES, Cell, Text, Value
-from lab.spec import INDICATOR_RANGES, INDICATORS
+from lab.indicators import INDICATOR_RANGES, INDICATORS
 from sim.spec import WORLD_PRESETS
 
 
