@@ -11,7 +11,6 @@ from fastapi.security import HTTPAuthorizationCredentials, HTTPBearer
 from backend.auth import Role, hash_token, role_allows
 from backend.dispatcher import Dispatcher
 from backend.services import ResponseCache, Services
-from backend.settings import Settings
 from backend.store import ExperimentRecord, Store, TokenRecord
 
 bearer = HTTPBearer(auto_error=False, description="An API token from `alec token create`.")
@@ -39,17 +38,12 @@ async def get_dispatcher(services: ServicesDep) -> Dispatcher:
     return services.dispatcher
 
 
-async def get_settings(services: ServicesDep) -> Settings:
-    return services.settings
-
-
 async def get_cache(services: ServicesDep) -> ResponseCache:
     return services.cache
 
 
 StoreDep = Annotated[Store, Depends(get_store)]
 DispatcherDep = Annotated[Dispatcher, Depends(get_dispatcher)]
-SettingsDep = Annotated[Settings, Depends(get_settings)]
 CacheDep = Annotated[ResponseCache, Depends(get_cache)]
 Credentials = Annotated[HTTPAuthorizationCredentials | None, Depends(bearer)]
 

@@ -326,11 +326,6 @@ REFERENCE: Mapping[str, Mapping[int, PaperRow]] = _by_preset()
 """Preset name → {table number → the paper's row}. EB has rows in Tables 3 and 5."""
 
 
-def paper_rows(preset: str) -> Mapping[int, PaperRow]:
-    """The paper's rows for `preset` by table number (empty if the paper has none)."""
-    return REFERENCE.get(preset, MappingProxyType({}))
-
-
 PAPER_END_STATES: Mapping[str, str] = MappingProxyType(
     {
         # [PAPER Table 4] read as trial counts per spec §11.2 [INFERRED from the caption]: most

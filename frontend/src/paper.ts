@@ -48,7 +48,7 @@ export function indicatorRange(k: string): readonly [number | null, number | nul
 }
 export const tableHeading = (k: string): string => LAB.table_headings[k] ?? indicatorTitle(k);
 
-/** The paper's rows for a preset, by table number (like `lab.paper.paper_rows`). */
+/** The paper's rows for a preset, by table number (like `lab.paper.REFERENCE`). */
 export function paperRows(preset: string | null | undefined): { table: PaperTable; row: PaperRow }[] {
   if (!preset) return [];
   const out: { table: PaperTable; row: PaperRow }[] = [];
