@@ -1,7 +1,7 @@
 """Print, as JSON, what the dashboard takes from `lab/` so it never retypes science by hand:
 the paper's Tables 3-5 (`lab.paper`), the figures' controller groups, the per-preset colours and
-the indicator titles and axis labels (`lab.report`), the world presets (`sim.spec`) and the rule
-inputs and behaviour names (`agent.spec`).
+the indicator titles and axis labels (`lab.indicators`, via `lab.report`), the world presets
+(`sim.spec`) and the rule inputs and behaviour names (`agent.spec`).
 
 Run with the project's venv: `.venv/bin/python frontend/scripts/paper-values.py`; `npm run build`
 writes the output to `frontend/src/generated/paper.json`.
@@ -15,8 +15,8 @@ from typing import Any
 
 from agent.spec import BEHAVIOURS, INPUTS
 from lab import report
-from lab.paper import FIGURES, TABLES, Cell, Text, Value
 from lab.indicators import INDICATOR_RANGES, INDICATORS
+from lab.paper import FIGURES, TABLES, Cell, Text, Value
 from sim.spec import WORLD_PRESETS
 
 

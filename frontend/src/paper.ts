@@ -41,7 +41,7 @@ export const indicatorTitle = (k: string): string => LAB.indicator_titles[k] ?? 
 export const indicatorAxis = (k: string): string => LAB.indicator_axes[k] ?? k;
 /** The unit part of report.py's axis label ("energy (mean level, 0–1)" → "mean level, 0–1"). */
 export const indicatorUnit = (k: string): string => /\(([^)]*)\)\s*$/.exec(indicatorAxis(k))?.[1] ?? indicatorAxis(k);
-/** The values an indicator can take (lab.spec.INDICATOR_RANGES): CI bands are clipped to it. */
+/** The values an indicator can take (lab.indicators.INDICATOR_RANGES): CI bands are clipped to it. */
 export function indicatorRange(k: string): readonly [number | null, number | null] {
   const r = LAB.indicator_ranges[k];
   return r ? [r[0] ?? null, r[1] ?? null] : [null, null];

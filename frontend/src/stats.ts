@@ -2,7 +2,7 @@
 // computed on the server; nothing here estimates anything).
 import type { CurveStats, Curves } from './api';
 
-/** An indicator's possible values (lab.spec.INDICATOR_RANGES); null = unbounded. */
+/** An indicator's possible values (lab.indicators.INDICATOR_RANGES); null = unbounded. */
 export type Range = readonly [number | null, number | null];
 
 /**
