@@ -13,8 +13,8 @@ from typing import TYPE_CHECKING, Annotated, Any, Final
 
 import typer
 
-from lab.cli_errors import fail
-from lab.spec import INDICATORS
+from cli.errors import fail
+from lab.indicators import INDICATORS
 
 if TYPE_CHECKING:
     from lab.report import Results
