@@ -4,62 +4,42 @@
   with its own pair of pipes — a SIGKILLed worker cannot corrupt a shared queue, and its death
   shows up as end-of-file on its pipe, which is reported as a failed job (the dispatcher then
   retries the batch from its last checkpoints) and the worker is replaced.
-- `RayExecutor`: one streaming-generator task per batch on a Ray cluster (`RAY_ADDRESS`) or a
-  local `ray.init()`; a crashed Ray worker surfaces as an exception on the generator.
+- `RayExecutor`: one streaming-generator task per batch on a Ray cluster (`RAY_ADDRESS`) or, without
+  one, on a one-node head it starts on 127.0.0.1 (`backend.ray_node`: loopback listeners only, gone
+  within seconds of this process, even after a SIGKILL); a crashed Ray worker or a lost node
+  surfaces as an exception on the generator.
 """
 
 from __future__ import annotations
 
 import contextlib
-import itertools
 import logging
 import multiprocessing as mp
 import os
 import threading
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from multiprocessing.connection import Connection, wait
-from typing import Any, Protocol
+from typing import TYPE_CHECKING, Any, Protocol
+
+from backend.protocol import (
+    CancelJob,
+    FromWorker,
+    JobEvent,
+    JobFailed,
+    JobFinished,
+    JobSpec,
+    Message,
+    StopWorker,
+    WorkerReady,
+)
+
+if TYPE_CHECKING:
+    from lab.runner import BatchEvent
+
+from backend import ray_node
 
 log = logging.getLogger("alec.executor")
-
-
-@dataclass(frozen=True)
-class JobSpec:
-    """One batch: trials `indices` of an experiment, optionally resumed from checkpoints."""
-
-    job_id: int
-    spec_json: dict[str, Any]
-    indices: tuple[int, ...]
-    resume: dict[int, bytes] | None
-    checkpoint_every: int
-
-
-@dataclass(frozen=True)
-class JobEvent:
-    job_id: int
-    event: Any  # lab.runner.BatchEvent
-
-
-@dataclass(frozen=True)
-class JobFailed:
-    job_id: int
-    error: str
-
-
-@dataclass(frozen=True)
-class JobFinished:
-    job_id: int
-
-
-Message = JobEvent | JobFailed | JobFinished
-
-_job_ids = itertools.count(1)
-
-
-def next_job_id() -> int:
-    """Job ids are unique per process, so an executor can outlive a dispatcher."""
-    return next(_job_ids)
 
 
 Sink = Callable[[Message], None]
@@ -143,16 +123,8 @@ class LocalExecutor:
             slot.job_id = job.job_id
             jobs = slot.jobs
         assert jobs is not None
-        msg = (
-            "run",
-            job.job_id,
-            job.spec_json,
-            list(job.indices),
-            job.resume,
-            job.checkpoint_every,
-        )
         try:
-            jobs.send(msg)
+            jobs.send(job)
         except OSError as exc:  # the worker died between start and send
             self._sink(JobFailed(job.job_id, f"could not hand the batch to a worker: {exc}"))
 
@@ -162,7 +134,7 @@ class LocalExecutor:
             jobs = slot.jobs if slot else None
         if jobs is not None:
             with contextlib.suppress(OSError):
-                jobs.send(("cancel", job_id))
+                jobs.send(CancelJob(job_id))
 
     def shutdown(self) -> None:
         self._stopping = True
@@ -174,7 +146,7 @@ class LocalExecutor:
                 continue
             try:
                 if slot.job_id is None and slot.jobs is not None:
-                    slot.jobs.send(("stop",))
+                    slot.jobs.send(StopWorker())
                 else:
                     slot.proc.terminate()
             except OSError:
@@ -223,20 +195,18 @@ class LocalExecutor:
                     continue
                 self._deliver(slot, msg)
 
-    def _deliver(self, slot: _Slot, msg: tuple[Any, ...]) -> None:
-        kind = msg[0]
-        if kind == "ready":
+    def _deliver(self, slot: _Slot, msg: FromWorker) -> None:
+        if isinstance(msg, WorkerReady):
             with self._state.lock:
                 slot.ready = True
             return
-        job_id = msg[1]
-        if kind == "event":
-            self._sink(JobEvent(job_id, msg[2]))
+        if isinstance(msg, JobEvent):
+            self._sink(msg)
             return
         with self._state.lock:
-            if slot.job_id == job_id:
+            if slot.job_id == msg.job_id:
                 slot.job_id = None
-        self._sink(JobFinished(job_id) if kind == "finished" else JobFailed(job_id, msg[2]))
+        self._sink(msg)
 
     def _died(self, slot: _Slot) -> None:
         proc = slot.proc
@@ -268,7 +238,7 @@ def _ray_run_batch(
     indices: list[int],
     resume: dict[int, bytes] | None,
     checkpoint_every: int,
-) -> Any:
+) -> Iterator[BatchEvent]:
     from backend.worker import run_job, single_thread
 
     single_thread()
@@ -278,17 +248,30 @@ def _ray_run_batch(
 class RayExecutor:
     """Batches as Ray streaming-generator tasks (one CPU each)."""
 
-    def __init__(self, workers: int, address: str | None = None, **init: Any) -> None:
+    def __init__(
+        self, workers: int, address: str | None = None, *, object_store_memory: int | None = None
+    ) -> None:
+        address = address or os.environ.get("RAY_ADDRESS") or None
+        self._head: ray_node.RayNode | None = None
+        if address is None:
+            if ray_node.local_head_settings_missed():
+                raise RuntimeError(
+                    "Ray was imported before the executor could set it up for a loopback head; "
+                    "start a head (`ray start --head`) and set RAY_ADDRESS"
+                )
+            head = ray_node.start_local_head(workers, object_store_memory=object_store_memory)
+            self._head, address = head.node, head.address
+            os.environ.update(head.client_env)  # before Ray reads it, at import
         import ray
 
-        if not ray.is_initialized():
-            address = address or os.environ.get("RAY_ADDRESS") or None
-            if address is None:
-                init.setdefault("num_cpus", workers)
-            init.setdefault("include_dashboard", False)
-            init.setdefault("log_to_driver", False)
-            ray.init(address=address, **init)
         self._ray = ray
+        self._owns_ray = not ray.is_initialized()
+        if self._owns_ray:
+            try:
+                ray.init(address=address, log_to_driver=False)
+            except BaseException:
+                self._stop_head()
+                raise
         self._remote = ray.remote(num_returns="streaming", max_retries=0, num_cpus=1)(
             _ray_run_batch
         )
@@ -296,6 +279,16 @@ class RayExecutor:
         self._sink: Sink = lambda _msg: None
         self._lock = threading.Lock()
         self._jobs: dict[int, tuple[Any, threading.Event]] = {}
+
+    @property
+    def head(self) -> ray_node.RayNode | None:
+        """The head this executor started, if it started one."""
+        return self._head
+
+    def _stop_head(self) -> None:
+        if self._head is not None:
+            self._head.stop()
+            self._head = None
 
     def bind(self, sink: Sink) -> None:
         self._sink = sink
@@ -346,6 +339,9 @@ class RayExecutor:
             ids = list(self._jobs)
         for job_id in ids:
             self.cancel(job_id)
+        if self._owns_ray:
+            self._ray.shutdown()
+        self._stop_head()
 
 
 def make_executor(kind: str, workers: int) -> Executor:

@@ -30,7 +30,7 @@ def free_port() -> int:
 
 def cli(*args: str, env: dict[str, str]) -> subprocess.CompletedProcess[str]:
     return subprocess.run(
-        [sys.executable, "-m", "backend.cli", *args],
+        [sys.executable, "-m", "cli.main", *args],
         env=env,
         capture_output=True,
         text=True,
@@ -41,7 +41,7 @@ def cli(*args: str, env: dict[str, str]) -> subprocess.CompletedProcess[str]:
 
 def serve(env: dict[str, str], log: Path) -> subprocess.Popen[bytes]:
     return subprocess.Popen(
-        [sys.executable, "-m", "backend.cli", "serve"],
+        [sys.executable, "-m", "cli.main", "serve"],
         env=env,
         stdout=log.open("ab"),
         stderr=subprocess.STDOUT,
@@ -60,6 +60,18 @@ def wait_healthy(base: str, proc: subprocess.Popen[bytes], timeout: float = 90) 
             pass
         time.sleep(0.2)
     raise AssertionError("server did not come up")
+
+
+def submit(base: str, token: str, spec: dict[str, object]) -> int:
+    """POST an experiment to a running `alec serve`; its id."""
+    r = httpx.post(
+        f"{base}/api/experiments",
+        json=spec,
+        headers={"Authorization": f"Bearer {token}"},
+        timeout=30,
+    )
+    assert r.status_code == 201, r.text
+    return int(r.json()["id"])
 
 
 def kill_group(proc: subprocess.Popen[bytes]) -> None:
@@ -85,14 +97,7 @@ def test_server_killed_and_restarted_completes_with_the_same_results(tmp_path: P
     proc = serve(env, log)
     try:
         wait_healthy(base, proc)
-        r = httpx.post(
-            f"{base}/api/experiments",
-            json=SPEC,
-            headers={"Authorization": f"Bearer {token}"},
-            timeout=30,
-        )
-        assert r.status_code == 201, r.text
-        exp_id = r.json()["id"]
+        exp_id = submit(base, token, SPEC)
         deadline = time.monotonic() + 120
         while httpx.get(f"{base}/api/experiments/{exp_id}").json()["progress"] < 0.3:
             assert time.monotonic() < deadline, "no progress"
