@@ -65,6 +65,12 @@ def pytest_configure(config: pytest.Config) -> None:
     )
 
 
+def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
+    """Tests that read background experiments run last, so that the rest of the suite keeps the
+    first core busy while the worker computes them."""
+    items.sort(key=lambda item: item.get_closest_marker("background") is not None)
+
+
 def pytest_collection_finish(session: pytest.Session) -> None:
     """Selection (-m, -k, paths) is final: start the experiments the selected tests need."""
     global _pool
