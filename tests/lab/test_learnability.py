@@ -39,8 +39,10 @@ LONG = {
     name: ExperimentSpec(
         controller=get_preset(name), trials=TRIALS, steps=LONG_STEPS, period=LONG_STEPS // 6, seed=1
     )
-    for name in ("ebii", "no-learning")
+    for name in ("ebii",)
 }
+"""Only EBII runs long: no-learning's frozen nets are a stationary policy, so the last sixth of
+its 300,000-step run is a sample of the same distribution as a longer run's."""
 
 pytestmark = [pytest.mark.slow, pytest.mark.background(*SPECS.values(), *LONG.values())]
 
@@ -90,11 +92,10 @@ def test_only_cognitive_beats_no_learning_on_reinforcement(background_run: Runs)
 
 def test_ebii_learns_more_energy_than_no_learning_and_random(background_run: Runs) -> None:
     """Issue 20: after learning (12 trials × 1,200,000 steps, last sixth), EBII holds more energy
-    than the frozen nets it started from and than Random, p < 0.01 each."""
-    ebii, frozen = (
-        last_sixth_long(background_run, "ebii"),
-        last_sixth_long(background_run, "no-learning"),
-    )
+    than the frozen nets it started from and than Random (both from their 300,000-step runs),
+    p < 0.01 each."""
+    ebii = last_sixth_long(background_run, "ebii")
+    frozen = last_sixth(background_run, "no-learning")["energy"]
     rand = last_sixth(background_run, "random")["energy"]
     for other in (frozen, rand):
         assert ebii.mean() > other.mean()
