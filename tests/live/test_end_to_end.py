@@ -1,5 +1,4 @@
-"""Against a real service: `alec serve` (or, until the lead wires the live view into it,
-`serve_with_live.py`, the same thing plus the wiring) with a temp SQLite database, one short
+"""Against a real service: `alec serve` with a temp SQLite database, one short
 ALEC II experiment run by a real worker, and the live view behind `/live/`.
 
 - a replay of each period from the checkpoint before it reproduces the stored indicators of
@@ -47,14 +46,6 @@ WATCHED = {"preset": "alec-ii", "trials": 2, "steps": 8000, "period": 2000, "see
 SCREENSHOTS = ROOT / "artifacts" / "screenshots"
 
 
-def _wired() -> bool:
-    """Does `alec serve` itself mount /live/ and start the live view yet?"""
-    return all(
-        "live_proxy" in (ROOT / "backend" / f).read_text(encoding="utf-8")
-        for f in ("main.py", "cli.py")
-    )
-
-
 @dataclass
 class Service:
     base: str
@@ -91,10 +82,7 @@ def service(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Service]:
         ALEC_LIVE_PORT=str(live_port),
     )
     env.pop("ALEC_LIVE_TOKEN", None)
-    if _wired():
-        cmd = [str(BIN / "alec"), "serve", "--host", "127.0.0.1", "--port", str(port)]
-    else:
-        cmd = [sys.executable, str(HERE / "serve_with_live.py"), "--port", str(port)]
+    cmd = [str(BIN / "alec"), "serve", "--host", "127.0.0.1", "--port", str(port)]
     log = tmp / "serve.log"
     with log.open("wb") as out:
         proc = subprocess.Popen(cmd, env=env, stdout=out, stderr=subprocess.STDOUT, cwd=tmp)
