@@ -34,29 +34,22 @@ SPECS = {
 }
 
 LONG_STEPS = 1_200_000
-"""EBII needs about a million steps to learn the task at T = 0.2 (docs/calibration.md §7)."""
-LONG = {
-    name: ExperimentSpec(
-        controller=get_preset(name), trials=TRIALS, steps=LONG_STEPS, period=LONG_STEPS // 6, seed=1
-    )
-    for name in ("ebii",)
-}
+"""EBII needs about a million steps to learn the task at T = 0.3 (docs/calibration.md §7)."""
+EBII_LONG = ExperimentSpec(
+    controller=get_preset("ebii"), trials=TRIALS, steps=LONG_STEPS, period=LONG_STEPS // 6, seed=1
+)
 """Only EBII runs long: no-learning's frozen nets are a stationary policy, so the last sixth of
 its 300,000-step run is a sample of the same distribution as a longer run's."""
 
-pytestmark = [pytest.mark.slow, pytest.mark.background(*SPECS.values(), *LONG.values())]
+pytestmark = [pytest.mark.slow, pytest.mark.background(*SPECS.values(), EBII_LONG)]
 
 Runs = Callable[[ExperimentSpec], Any]
 
 
-def last_sixth(background_run: Runs, controller: str) -> dict[str, np.ndarray]:
-    logs, _, _ = background_run(SPECS[controller])
+def last_sixth(background_run: Runs, run: str | ExperimentSpec) -> dict[str, np.ndarray]:
+    """Each indicator's per-trial values over the last sixth; `run` a SPECS name or a spec."""
+    logs, _, _ = background_run(SPECS[run] if isinstance(run, str) else run)
     return {k: np.array([t.periods[-1][k] for t in logs]) for k in logs[0].periods[-1]}
-
-
-def last_sixth_long(background_run: Runs, controller: str) -> np.ndarray:
-    logs, _, _ = background_run(LONG[controller])
-    return np.array([t.periods[-1]["energy"] for t in logs])
 
 
 def welch_p(a: np.ndarray, b: np.ndarray) -> float:
@@ -91,10 +84,10 @@ def test_only_cognitive_beats_no_learning_on_reinforcement(background_run: Runs)
 
 
 def test_ebii_learns_more_energy_than_no_learning_and_random(background_run: Runs) -> None:
-    """Issue 20: after learning (12 trials × 1,200,000 steps, last sixth), EBII holds more energy
+    """Issue 20: after learning (20 trials × 1,200,000 steps, last sixth), EBII holds more energy
     than the frozen nets it started from and than Random (both from their 300,000-step runs),
     p < 0.01 each."""
-    ebii = last_sixth_long(background_run, "ebii")
+    ebii = last_sixth(background_run, EBII_LONG)["energy"]
     frozen = last_sixth(background_run, "no-learning")["energy"]
     rand = last_sixth(background_run, "random")["energy"]
     for other in (frozen, rand):
