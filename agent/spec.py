@@ -299,7 +299,8 @@ class QNetSpec(Frozen):
     task (energy 0.6) and then lost trials to a trap after 0.8–1.5 M steps: pinned against a
     wall, the running behaviour's Q sits at its fixed point φ/(1 − γ) ≈ −6 while the others'
     extrapolated values there are lower, so it is chosen again at every trigger; with 0.7
-    no trial collapsed (energy 0.65, reinforcement +0.14 over the last period)."""
+    no trial collapsed in those 1.5 M steps (energy 0.65, reinforcement +0.14 over the last
+    period), but at T = 0.05 they still did by 3 M steps: `temperature` finishes the job."""
     temperature: Annotated[float, Field(gt=0, le=100)] = 0.3
     """[DEFAULT D15] Boltzmann–Gibbs temperature T. Calibrated on EBII with γ = 0.7
     (docs/calibration.md §7, 8 × 3,000,000 steps): 0.05 and 0.1 ended in the pinned trap of
