@@ -60,11 +60,11 @@ def import_results(services: Services, files: list[Path], echo: Echo) -> None:
     (the services started); a file already imported is skipped. Raises StartupImportError at
     the first bad file (the files before it stay imported)."""
     from backend.validation import readable, results_document
-    from lab.report import read_document
+    from lab.results import read_json
 
     for path in files:
         try:
-            doc = results_document(read_document(path))
+            doc = results_document(read_json(path))
         except ValueError as exc:
             raise StartupImportError(f"--import {path}: {exc}") from exc
         except RequestValidationError as exc:

@@ -3,12 +3,9 @@ experiment), and 422 bodies that name the field."""
 
 from __future__ import annotations
 
-import hashlib
-import json
-import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any, Final
+from typing import Any
 
 from fastapi import Request
 from fastapi.exceptions import RequestValidationError
@@ -20,9 +17,9 @@ from agent.spec import ControllerSpec
 from backend.schemas import ExperimentCreate
 from backend.store import PeriodRow
 from lab.errors import FIELD_MESSAGE
-from lab.indicators import OPTIONAL_INDICATORS, STORED_INDICATORS, indicator_ranges, out_of_range
-from lab.spec import ExperimentSpec, trial_seed
-from sim.spec import WORLD_PRESETS, WorldSpec, storable_text, world_preset
+from lab.results import ResultsDocument, ResultsFormatError, field_path
+from lab.spec import ExperimentSpec
+from sim.spec import WORLD_PRESETS, WorldSpec, world_preset
 
 _FIELD_MSG = FIELD_MESSAGE
 
@@ -49,21 +46,13 @@ def clean_error(e: dict[str, Any]) -> dict[str, Any]:
     return {"type": str(e.get("type", "value_error")), "loc": loc, "msg": msg}
 
 
-def _path(loc: Sequence[str | int]) -> str:
-    """A field path as written in Python: `trials[3].periods[7].energy`."""
-    out = ""
-    for p in loc:
-        out += f"[{p}]" if isinstance(p, int) else f"{'.' if out else ''}{p}"
-    return out
-
-
 def message(errors: Sequence[dict[str, Any]]) -> str:
     parts = []
     for e in errors:
         loc = list(e["loc"])
         if loc and loc[0] in ("body", "query", "path", "header"):
             loc = loc[1:] or loc
-        parts.append(f"{_path(loc) or 'body'}: {e['msg']}")
+        parts.append(f"{field_path(loc) or 'body'}: {e['msg']}")
     return "; ".join(parts)
 
 
@@ -142,11 +131,6 @@ def build_spec(body: ExperimentCreate) -> tuple[ExperimentSpec, str | None, str]
 
 # -- results documents (POST /api/experiments/import) ---------------------------------------------
 
-MAX_PROBLEMS: Final = 20
-"""A results document reports at most this many problems at once."""
-TEXT_LIMIT: Final = 100
-"""Longest `controller` and `code_version` (the columns they are stored in)."""
-
 
 @dataclass(frozen=True)
 class ImportedResults:
@@ -173,207 +157,27 @@ class ImportedResults:
         return self.code_version or "imported"
 
 
-class _TooManyProblemsError(Exception):
-    """Raised once MAX_PROBLEMS are collected: the rest of the document is not checked."""
-
-
-class _Problems:
-    """422 errors at body paths, up to MAX_PROBLEMS."""
-
-    def __init__(self) -> None:
-        self.errors: list[dict[str, Any]] = []
-
-    def add(self, loc: Sequence[str | int], msg: str, kind: str = "value_error") -> None:
-        self.errors.append(_error(["body", *loc], msg, kind))
-        if len(self.errors) >= MAX_PROBLEMS:
-            raise _TooManyProblemsError
-
-    def missing(self, loc: Sequence[str | int]) -> None:
-        self.add(loc, "Field required", "missing")
-
-
-def _kind(value: Any) -> str:
-    return "null" if value is None else type(value).__name__
-
-
-def _show(value: Any) -> str:
-    text = repr(value)
-    return text if len(text) <= 40 else text[:37] + "..."
-
-
-def _is_int(value: Any) -> bool:
-    return isinstance(value, int) and not isinstance(value, bool)
-
-
-def _finite(value: Any) -> float | str:
-    """The value as a float, or what is wrong with it."""
-    if isinstance(value, bool) or not isinstance(value, int | float):
-        return f"expected a number, got {_kind(value)}"
-    try:
-        f = float(value)
-    except OverflowError:
-        return "not a finite number (too large)"
-    return f if math.isfinite(f) else f"not a finite number ({f})"
-
-
-def import_key(doc: Mapping[str, Any]) -> str:
-    canonical = json.dumps(doc, sort_keys=True, separators=(",", ":"))
-    return "import:" + hashlib.sha256(canonical.encode()).hexdigest()
-
-
-def results_document(doc: Mapping[str, Any]) -> ImportedResults:
-    """Validate a results document (`alec run --out`): its `spec` is an ExperimentSpec; its
-    trials are exactly 0…trials−1, each with its derived seed and every period in order with
-    finite indicators inside their ranges (`lab.indicators.indicator_ranges`). Every problem
-    (up to MAX_PROBLEMS) is reported at once as a 422 naming its field, e.g.
+def results_document(doc: Any) -> ImportedResults:
+    """A results document (`alec run --out`) checked as complete (`lab.results`): its `spec` is
+    an ExperimentSpec; its trials are exactly 0…trials−1, each with its derived seed and every
+    period in order with finite indicators inside their ranges. Every problem (up to
+    `lab.results.MAX_PROBLEMS`) is reported at once as a 422 naming its field, e.g.
     `trials[3].periods[7].energy: not a finite number (nan)`."""
-    if "spec" not in doc:
-        raise RequestValidationError([_error(["body", "spec"], "Field required", "missing")])
     try:
-        spec = ExperimentSpec.model_validate(doc["spec"])
-    except ValidationError as exc:
-        raise RequestValidationError(_prefixed(exc, ["body", "spec"])) from None
-    problems = _Problems()
-    rows: list[PeriodRow] = []
-    try:
-        _check_header(doc, spec, problems)
-        rows = _check_trials(doc, spec, problems)
-    except _TooManyProblemsError:
-        pass
-    if problems.errors:
-        raise RequestValidationError(problems.errors)
-    version = doc.get("code_version")
+        parsed = ResultsDocument.parse(doc, level="complete")
+    except ResultsFormatError as exc:
+        errors = [{**e, "loc": ["body", *e["loc"]]} for e in exc.errors]
+        raise RequestValidationError(errors) from None
+    assert parsed.spec is not None  # level "complete" needs one
+    rows = [
+        PeriodRow(t.index, p.period, p.values())
+        for t in sorted(parsed.trials, key=lambda t: t.index)
+        for p in t.periods
+    ]
     return ImportedResults(
-        spec=spec,
-        controller=doc["controller"],
-        code_version=version if isinstance(version, str) else None,
+        spec=parsed.spec,
+        controller=parsed.controller,
+        code_version=parsed.code_version,
         rows=rows,
-        key=import_key(doc),
+        key="import:" + parsed.digest,
     )
-
-
-def _check_header(doc: Mapping[str, Any], spec: ExperimentSpec, problems: _Problems) -> None:
-    for field in ("controller", "code_version"):
-        value = doc.get(field)
-        if value is None:
-            if field == "controller":
-                problems.missing([field])
-        elif not isinstance(value, str) or not 1 <= len(value) <= TEXT_LIMIT:
-            problems.add([field], f"expected a string of 1 to {TEXT_LIMIT} characters")
-        else:
-            try:
-                storable_text(value)
-            except ValueError as exc:
-                problems.add([field], str(exc))
-    expected = {
-        "seed": spec.seed,
-        "steps": spec.steps,
-        "period": spec.period,
-        "summary_periods": spec.summary_periods(),
-    }
-    for field, want in expected.items():  # copies of the spec's values, when present
-        if field in doc and not (_is_int(doc[field]) and doc[field] == want):
-            where = f"spec.{field}" if field != "summary_periods" else "spec.summary_periods()"
-            problems.add([field], f"{_show(doc[field])} does not match {where} = {want}")
-
-
-def _check_trials(
-    doc: Mapping[str, Any], spec: ExperimentSpec, problems: _Problems
-) -> list[PeriodRow]:
-    trials = doc.get("trials")
-    if trials is None:
-        problems.missing(["trials"])
-        return []
-    if not isinstance(trials, list):
-        problems.add(["trials"], f"expected a list, got {_kind(trials)}")
-        return []
-    if len(trials) != spec.trials:
-        problems.add(["trials"], f"expected {spec.trials} trials (spec.trials), got {len(trials)}")
-    with_r = any(
-        isinstance(t, dict)
-        and isinstance(t.get("periods"), list)
-        and any(isinstance(p, dict) and "reinforcement" in p for p in t["periods"])
-        for t in trials
-    )
-    # the stored indicators (other keys of a period are not stored)
-    names = [n for n in STORED_INDICATORS if with_r or n not in OPTIONAL_INDICATORS]
-    ranges = indicator_ranges(spec.controller)
-    seen: dict[int, int] = {}
-    rows: list[PeriodRow] = []
-    for i, trial in enumerate(trials):
-        if not isinstance(trial, dict):
-            problems.add(["trials", i], f"expected an object, got {_kind(trial)}")
-            continue
-        index = trial.get("index")
-        if index is None:
-            problems.missing(["trials", i, "index"])
-        elif not _is_int(index) or not 0 <= index < spec.trials:
-            problems.add(
-                ["trials", i, "index"], f"{_show(index)} is not a trial index 0…{spec.trials - 1}"
-            )
-        elif index in seen:
-            problems.add(["trials", i, "index"], f"{index} repeats trials[{seen[index]}].index")
-        else:
-            seen[index] = i
-            want = trial_seed(spec.seed, index)
-            seed = trial.get("seed")
-            if seed is None:
-                problems.missing(["trials", i, "seed"])
-            elif not _is_int(seed) or seed != want:
-                problems.add(
-                    ["trials", i, "seed"],
-                    f"{_show(seed)} is not trial {index}'s seed "
-                    f"trial_seed(spec.seed, {index}) = {want}",
-                )
-        rows += _check_periods(trial, i, index, spec, names, ranges, problems)
-    rows.sort(key=lambda r: (r.trial, r.period))
-    return rows
-
-
-def _check_periods(
-    trial: Mapping[str, Any],
-    i: int,
-    index: Any,
-    spec: ExperimentSpec,
-    names: Sequence[str],
-    ranges: dict[str, tuple[float, float]],
-    problems: _Problems,
-) -> list[PeriodRow]:
-    periods = trial.get("periods")
-    if periods is None:
-        problems.missing(["trials", i, "periods"])
-        return []
-    if not isinstance(periods, list):
-        problems.add(["trials", i, "periods"], f"expected a list, got {_kind(periods)}")
-        return []
-    n = spec.n_periods
-    if len(periods) != n:
-        problems.add(
-            ["trials", i, "periods"],
-            f"expected {n} periods (spec.steps / spec.period), got {len(periods)}",
-        )
-    rows = []
-    for j, entry in enumerate(periods):
-        where: list[str | int] = ["trials", i, "periods", j]
-        if not isinstance(entry, dict):
-            problems.add(where, f"expected an object, got {_kind(entry)}")
-            continue
-        number = entry.get("period")
-        if number is None:
-            problems.missing([*where, "period"])
-        elif not _is_int(number) or number != j:
-            problems.add([*where, "period"], f"expected period {j} here, got {_show(number)}")
-        values: dict[str, float] = {}
-        for name in names:
-            if name not in entry:
-                problems.missing([*where, name])
-                continue
-            value = _finite(entry[name])
-            problem = value if isinstance(value, str) else out_of_range(name, value, ranges)
-            if problem is not None:
-                problems.add([*where, name], problem)
-            else:
-                values[name] = float(value)
-        if _is_int(index) and len(values) == len(names):
-            rows.append(PeriodRow(index, j, values))
-    return rows

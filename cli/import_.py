@@ -2,9 +2,11 @@
 
 Each file (`alec run --out`, `.json` or gzip-compressed `.json.gz`) becomes a completed
 experiment (`POST /api/experiments/import`), so the dashboard shows it like one run there.
-Importing a file again finds the experiment it made. A file that cannot be read, that the server
-rejects (422), or a server that cannot be reached prints one line naming the file or the URL
-and exits with code 2; the files before it stay imported.
+Importing a file again finds the experiment it made. Each file is checked here first, as the
+server checks it (`lab.results.ResultsDocument`, level "complete"), and posted as read. A file
+that cannot be read, that is not a complete results document, that the server rejects (422), or
+a server that cannot be reached prints one line naming the file (and field) or the URL and exits
+with code 2; the files before it stay imported.
 """
 
 from __future__ import annotations
@@ -59,7 +61,7 @@ def import_files(
     """Load finished results files into a running service as completed experiments."""
     import httpx
 
-    from lab.report import ResultsFormatError, read_document
+    from lab.results import ResultsDocument, ResultsFormatError, read_json
 
     base = server.rstrip("/")
     headers = {"Content-Type": "application/json"}
@@ -70,7 +72,8 @@ def import_files(
     with httpx.Client(headers=headers, timeout=timeout) as client:
         for path in files:
             try:
-                doc = read_document(path)
+                doc = read_json(path)  # posted as read: the server's key is its digest
+                ResultsDocument.parse(doc, level="complete", path=path)
             except ResultsFormatError as exc:
                 fail(str(exc))
             try:

@@ -126,7 +126,7 @@ def run(
 ) -> None:
     """Run an experiment headless: per-period indicators and the summary (last 500,000 steps)."""
     from lab.bundle import save_bundle
-    from lab.results import document, run_experiment
+    from lab.results import ResultsDocument, run_experiment
 
     if batch_size < 1:
         fail("--batch-size: must be at least 1")
@@ -173,13 +173,13 @@ def run(
     if dump_rules is not None:
         rules = {"trials": [{"index": t.index, "rules": t.rules or []} for t in logs]}
         dump_rules.write_text(json.dumps(rules, indent=1))
-    doc = document(exp, logs, sps, name)
+    doc = ResultsDocument.from_run(exp, logs, sps, name)
     if out_file is not None:
-        out_file.write_text(json.dumps(doc))
+        doc.write(out_file)
     if json_out:
-        sys.stdout.write(json.dumps(doc) + "\n")
+        sys.stdout.write(doc.to_json() + "\n")
     else:
-        print_results(doc)
+        print_results(doc.dump())
 
 
 def print_results(doc: dict[str, Any]) -> None:

@@ -26,11 +26,11 @@ def verify(
     file: Annotated[Path, typer.Argument(help="A results file (.json or .json.gz).")],
 ) -> None:
     """Re-simulate every trial of FILE and compare every period's indicators with the file's."""
-    from lab.report import ResultsFormatError, read_document
+    from lab.results import ResultsDocument, ResultsFormatError
     from lab.verify import VerifyError, verification_plan, verify_trials
 
     try:
-        plan = verification_plan(read_document(file))
+        plan = verification_plan(ResultsDocument.read(file, level="spec"))
     except (ResultsFormatError, VerifyError) as e:
         fail(f"{file}: {e}" if isinstance(e, VerifyError) else str(e))
     first: dict[int, Mismatch] = {}

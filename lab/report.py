@@ -8,8 +8,6 @@ with 95 % CI bands, several controllers overlaid, like the paper's Figures 6–1
 
 from __future__ import annotations
 
-import gzip
-import json
 import math
 import zlib
 from collections.abc import Mapping, Sequence
@@ -19,18 +17,9 @@ from types import MappingProxyType
 from typing import TYPE_CHECKING, Any, Final
 
 import numpy as np
-from pydantic import ValidationError
 
-from agent.spec import ControllerSpec
 from lab.claims import Curves, claims_markdown, comparisons_markdown
-from lab.indicators import (
-    BY_NAME,
-    INDICATORS,
-    REQUIRED_INDICATORS,
-    clip_to_range,
-    indicator_ranges,
-    out_of_range,
-)
+from lab.indicators import BY_NAME, INDICATORS, REQUIRED_INDICATORS, clip_to_range
 from lab.paper import (
     FIGURES,
     PAPER_END_STATES,
@@ -41,6 +30,7 @@ from lab.paper import (
     Text,
     Value,
 )
+from lab.results import ResultsDocument
 from lab.stats import FloatArray, across_trials, curve_stats, summary
 
 if TYPE_CHECKING:
@@ -88,10 +78,6 @@ FIGURE_SIZE: Final = (11.0, 7.5)
 FIGURE_DPI: Final = 100
 
 
-class ResultsFormatError(ValueError):
-    """A results file that cannot be read or does not have the `alec run --out` format."""
-
-
 @dataclass(frozen=True)
 class Results:
     """One results file: the curves of every indicator of one controller's trials."""
@@ -126,162 +112,35 @@ class Results:
 # --- loading ------------------------------------------------------------------------------------
 
 
-def _field(doc: Mapping[str, Any], key: str, kind: type, path: Path, where: str) -> Any:
-    """doc[key], checked to be a `kind` (bool is not an int here), or a ResultsFormatError."""
-    place = f"{where}: " if where else ""
-    if key not in doc:
-        raise ResultsFormatError(f"{path}: {place}missing key '{key}'")
-    value = doc[key]
-    if not isinstance(value, kind) or (kind is int and isinstance(value, bool)):
-        raise ResultsFormatError(
-            f"{path}: {place}'{key}' must be {kind.__name__}, got {type(value).__name__}"
-        )
-    return value
-
-
-def _number(value: object, path: Path, where: str) -> float:
-    if isinstance(value, bool) or not isinstance(value, int | float):
-        raise ResultsFormatError(f"{path}: {where}: expected a number, got {type(value).__name__}")
-    if not math.isfinite(value):
-        raise ResultsFormatError(f"{path}: {where}: not a finite number ({value})")
-    return float(value)
-
-
-def _controller(doc: Mapping[str, Any]) -> ControllerSpec | None:
-    """The document's controller, for the range of its reinforcement; None if it has no valid
-    one (then the widest range any controller allows applies)."""
-    spec = doc.get("spec")
-    try:
-        return ControllerSpec.model_validate(spec["controller"]) if isinstance(spec, dict) else None
-    except (KeyError, ValidationError):
-        return None
-
-
-def read_document(path: str | Path) -> dict[str, Any]:
-    """The JSON object of a results file: `.json`, or gzip-compressed `.json.gz` (any `.gz`).
-
-    Raises ResultsFormatError naming the file when it cannot be read or is not a JSON object.
-    """
-    path = Path(path)
-    try:
-        if path.suffix == ".gz":
-            with gzip.open(path, "rt", encoding="utf-8") as f:
-                text = f.read()
-        else:
-            text = path.read_text(encoding="utf-8")
-    except OSError as exc:  # gzip.BadGzipFile is an OSError
-        raise ResultsFormatError(f"{path}: cannot read ({exc.strerror or exc})") from exc
-    except (EOFError, zlib.error) as exc:
-        raise ResultsFormatError(f"{path}: cannot read (corrupt gzip data: {exc})") from exc
-    except UnicodeDecodeError as exc:
-        raise ResultsFormatError(f"{path}: not UTF-8 text ({exc.reason})") from exc
-    try:
-        doc = json.loads(text)
-    except json.JSONDecodeError as exc:
-        raise ResultsFormatError(
-            f"{path}: not valid JSON ({exc.msg} at line {exc.lineno}, column {exc.colno})"
-        ) from exc
-    if not isinstance(doc, dict):
-        raise ResultsFormatError(f"{path}: the top level must be a JSON object")
-    return doc
-
-
 def load_results(path: str | Path) -> Results:
-    """Read and validate one results file written by `alec run --out` (`.json` or `.json.gz`).
+    """Read one results file written by `alec run --out` (`.json` or `.json.gz`): its curves.
 
-    Raises ResultsFormatError (a ValueError) naming the file and the missing or bad key.
-    """
+    Raises ResultsFormatError (a ValueError) naming the file and each bad field
+    (`lab.results.ResultsDocument`)."""
     path = Path(path)
-    doc = read_document(path)
-    controller = _field(doc, "controller", str, path, "")
-    period = _field(doc, "period", int, path, "")
-    summary_periods = _field(doc, "summary_periods", int, path, "")
-    trials = _field(doc, "trials", list, path, "")
-    if period < 1:
-        raise ResultsFormatError(f"{path}: 'period' must be positive, got {period}")
-    if not trials:
-        raise ResultsFormatError(f"{path}: 'trials' is empty")
-
-    rows: list[list[Mapping[str, Any]]] = []
-    for i, trial in enumerate(trials):
-        if not isinstance(trial, dict):
-            raise ResultsFormatError(f"{path}: trials[{i}] must be an object")
-        periods = _field(trial, "periods", list, path, f"trials[{i}]")
-        if not periods:
-            raise ResultsFormatError(f"{path}: trials[{i}].periods is empty")
-        if rows and len(periods) != len(rows[0]):
-            raise ResultsFormatError(
-                f"{path}: trials[{i}] has {len(periods)} periods, trials[0] has {len(rows[0])}"
-            )
-        for j, entry in enumerate(periods):
-            if not isinstance(entry, dict):
-                raise ResultsFormatError(f"{path}: trials[{i}].periods[{j}] must be an object")
-        rows.append(periods)
-
-    n_periods = len(rows[0])
-    if not 1 <= summary_periods <= n_periods:
-        raise ResultsFormatError(
-            f"{path}: 'summary_periods' must be in 1..{n_periods}, got {summary_periods}"
-        )
-    has_reinforcement = any("reinforcement" in p for trial in rows for p in trial)
+    doc = ResultsDocument.read(path)
+    assert doc.period is not None and doc.summary_periods is not None  # read checks both
+    has_reinforcement = doc.trials[0].periods[0].reinforcement is not None
     names = [n for n in INDICATORS if n in REQUIRED_INDICATORS or has_reinforcement]
-    curves: dict[str, FloatArray] = {}
-    ranges = indicator_ranges(_controller(doc))
-    for name in names:
-        matrix = np.empty((len(rows), n_periods))
-        for i, trial in enumerate(rows):
-            for j, entry in enumerate(trial):
-                where = f"trials[{i}].periods[{j}]"
-                if name not in entry:
-                    raise ResultsFormatError(f"{path}: {where}: missing key '{name}'")
-                value = _number(entry[name], path, f"{where}.{name}")
-                problem = out_of_range(name, value, ranges)
-                if problem is not None:
-                    raise ResultsFormatError(f"{path}: {where}.{name}: {problem}")
-                matrix[i, j] = value
-        curves[name] = matrix
-
-    steps, seed = doc.get("steps"), doc.get("seed")
-    trigger_rates = _per_trial(trials, "trigger_rate_per_1000", path)
-    rules = _per_trial(trials, "rules", path, whole=True)
-    ends = doc.get("end_states")
-    end_states = (
-        MappingProxyType({str(k): v for k, v in ends.items()})
-        if isinstance(ends, dict) and all(type(v) is int for v in ends.values())
-        else None
-    )
+    curves = {
+        name: np.array([[getattr(p, name) for p in t.periods] for t in doc.trials], dtype=float)
+        for name in names
+    }
+    trials = doc.trials
+    rates = trials[0].trigger_rate_per_1000 is not None
+    rules = trials[0].rules is not None
     return Results(
         path=path,
-        controller=controller,
-        period=period,
-        summary_periods=summary_periods,
+        controller=doc.controller,
+        period=doc.period,
+        summary_periods=doc.summary_periods,
         curves=MappingProxyType(curves),
-        steps=steps if isinstance(steps, int) and not isinstance(steps, bool) else None,
-        seed=seed if isinstance(seed, int) and not isinstance(seed, bool) else None,
-        end_states=end_states,
-        trigger_rates=trigger_rates,
-        rules=None if rules is None else tuple(int(n) for n in rules),
+        steps=doc.steps,
+        seed=doc.seed,
+        end_states=None if doc.end_states is None else MappingProxyType(dict(doc.end_states)),
+        trigger_rates=tuple(float(t.trigger_rate_per_1000 or 0) for t in trials) if rates else None,
+        rules=tuple(int(t.rules or 0) for t in trials) if rules else None,
     )
-
-
-def _per_trial(
-    trials: Sequence[Mapping[str, Any]], key: str, path: Path, *, whole: bool = False
-) -> tuple[float, ...] | None:
-    """trials[i][key] of every trial as numbers, or None when no trial has the key (older files,
-    controllers without rules). A file that gives it for some trials only is malformed; `whole`
-    counts must be whole numbers (int() would silently truncate a corrupt file)."""
-    have = [key in t for t in trials]
-    if not any(have):
-        return None
-    if not all(have):
-        raise ResultsFormatError(f"{path}: trials[{have.index(False)}]: missing key '{key}'")
-    values = tuple(_number(t[key], path, f"trials[{i}].{key}") for i, t in enumerate(trials))
-    for i, v in enumerate(values):
-        if whole and not v.is_integer():
-            raise ResultsFormatError(f"{path}: trials[{i}].{key}: expected a whole number, got {v}")
-    if any(v < 0 for v in values):
-        raise ResultsFormatError(f"{path}: '{key}' must not be negative")
-    return values
 
 
 # --- colours and labels ---------------------------------------------------------------------

@@ -16,21 +16,17 @@ chunking and the number of processes do not change a single number.
 
 from __future__ import annotations
 
-import gzip
-import json
-import os
 import time
-from collections.abc import Callable, Iterator, Mapping, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from dataclasses import dataclass
 from multiprocessing import get_context
 from pathlib import Path
-from typing import Any, Final
+from typing import Final
 
 from agent.presets import get_preset
 from lab.paper import TABLES
-from lab.report import ResultsFormatError, read_document
-from lab.results import TrialLog, document, run_experiment
+from lab.results import ResultsDocument, ResultsFormatError, run_experiment
 from lab.spec import ExperimentSpec
 from sim.spec import DEFAULT_WORLD, world_preset
 
@@ -89,25 +85,15 @@ class Plan:
 # --- files ---------------------------------------------------------------------------------------
 
 
-def write_doc(path: Path, doc: Mapping[str, Any]) -> None:
-    """Write gzip JSON atomically: a crash leaves the old file or none, never half a file."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.name + ".tmp")
-    # mtime=0: the same results give the same bytes, so re-runs leave git clean.
-    with open(tmp, "wb") as raw, gzip.GzipFile(fileobj=raw, mode="wb", mtime=0) as gz:
-        gz.write(json.dumps(doc, allow_nan=False, separators=(",", ":")).encode())
-    os.replace(tmp, path)
-
-
 def _done(path: Path, exp: ExperimentSpec) -> bool:
     """True if `path` holds results of `exp`; ReproductionError if it holds another spec's."""
     if not path.exists():
         return False
     try:
-        doc = read_document(path)
+        doc = ResultsDocument.read(path, level="spec")
     except ResultsFormatError as exc:
         raise ReproductionError(f"{path}: unreadable ({exc}); remove it to re-run") from exc
-    if doc.get("spec") != exp.model_dump(mode="json"):
+    if doc.spec_json != exp.model_dump(mode="json"):
         raise ReproductionError(
             f"{path}: made with a different experiment spec; remove it or choose another --out"
         )
@@ -122,33 +108,26 @@ def run_chunk(plan: Plan, controller: str, lo: int, hi: int) -> tuple[str, int, 
     exp = plan.experiment(controller)
     started = time.process_time()
     logs, _, sps = run_experiment(exp, indices=list(range(lo, hi)), batch_size=hi - lo)
-    write_doc(plan.part_path(controller, lo, hi), document(exp, logs, sps, controller))
+    ResultsDocument.from_run(exp, logs, sps, controller).write(plan.part_path(controller, lo, hi))
     return controller, lo, hi, time.process_time() - started
-
-
-def _logs(doc: Mapping[str, Any]) -> list[TrialLog]:
-    logs = []
-    for row in doc["trials"]:
-        periods = [{k: v for k, v in p.items() if k != "period"} for p in row["periods"]]
-        log = TrialLog(row["index"], periods, row["triggers"])
-        logs.append(log)
-    return logs
 
 
 def merge(plan: Plan, controller: str) -> Path:
     """Join a controller's part files into its results file (rule counts carried over)."""
     exp = plan.experiment(controller)
-    parts = [read_document(plan.part_path(controller, lo, hi)) for lo, hi in plan.chunks()]
-    logs = [log for part in parts for log in _logs(part)]
-    steps = sum(exp.steps * len(p["trials"]) for p in parts)
-    seconds = sum(exp.steps * len(p["trials"]) / p["trial_steps_per_s"] for p in parts)
-    doc = document(exp, logs, steps / seconds, controller)
-    rules = {r["index"]: r["rules"] for p in parts for r in p["trials"] if "rules" in r}
-    for row in doc["trials"]:
-        if row["index"] in rules:
-            row["rules"] = rules[row["index"]]
+    parts = [
+        ResultsDocument.read(plan.part_path(controller, lo, hi), level="spec")
+        for lo, hi in plan.chunks()
+    ]
+    logs = [log for part in parts for log in part.logs()]
+    steps = sum(exp.steps * len(p.trials) for p in parts)
+    seconds = sum(exp.steps * len(p.trials) / (p.trial_steps_per_s or 1.0) for p in parts)
+    doc = ResultsDocument.from_run(exp, logs, steps / seconds, controller)
+    rules = {t.index: t.rules for p in parts for t in p.trials if t.rules is not None}
+    for trial in doc.trials:
+        trial.rules = rules.get(trial.index)
     path = plan.final_path(controller)
-    write_doc(path, doc)
+    doc.write(path)
     return path
 
 

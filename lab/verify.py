@@ -1,6 +1,7 @@
 """Re-simulate the trials of a results file and compare every period with what the file says.
 
-    plan = verification_plan(read_document("results/…/ebii.json.gz"))   # VerifyError if unusable
+    doc = ResultsDocument.read("results/…/ebii.json.gz", level="spec")  # ResultsFormatError
+    plan = verification_plan(doc)
     for trial, period, mismatch in verify_trials(plan):                   # one per trial × period
         ...
     mismatch.describe()   # "trial 3, period 5, energy: the file has 0.61, re-simulated 0.62"
@@ -18,11 +19,10 @@ from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
-from pydantic import ValidationError
-
 from lab.indicators import INDICATORS, STORED_INDICATORS
+from lab.results import ResultsDocument
 from lab.runner import run_batch
-from lab.spec import ExperimentSpec, trial_seed
+from lab.spec import ExperimentSpec
 
 COMPARED = (*INDICATORS, *(n for n in STORED_INDICATORS if n not in INDICATORS))
 """The per-period indicators compared (those the file has; `reinforcement` may be absent)."""
@@ -81,36 +81,12 @@ def compare_period(
     return None
 
 
-def verification_plan(doc: Mapping[str, Any]) -> Plan:
-    """Check that a results document can be re-simulated: a valid spec, trials with the seeds
-    that spec derives and a period list each."""
-    try:
-        exp = ExperimentSpec.model_validate(doc.get("spec"))
-    except ValidationError as e:
-        first = e.errors()[0]
-        loc = ".".join(["spec", *(str(x) for x in first["loc"])])
-        raise VerifyError(f"{loc}: {first['msg']}") from None
-    trials = doc.get("trials")
-    if not isinstance(trials, list) or not trials:
-        raise VerifyError("trials: missing or empty")
-    periods: dict[int, Sequence[Mapping[str, Any]]] = {}
-    for k, t in enumerate(trials):
-        if not isinstance(t, dict) or not isinstance(t.get("index"), int):
-            raise VerifyError(f"trials[{k}].index: missing")
-        i = int(t["index"])
-        if not 0 <= i < exp.trials or i in periods:
-            raise VerifyError(f"trials[{k}].index: {i} is not a new trial of 0…{exp.trials - 1}")
-        if "seed" in t and t["seed"] != trial_seed(exp.seed, i):
-            raise VerifyError(f"trials[{k}].seed: {t['seed']} is not trial {i}'s seed")
-        rows = t.get("periods")
-        if not isinstance(rows, list) or not all(isinstance(r, dict) for r in rows):
-            raise VerifyError(f"trials[{k}].periods: must be a list of objects")
-        if len(rows) != exp.n_periods:
-            raise VerifyError(
-                f"trials[{k}].periods: {len(rows)} periods, the spec has {exp.n_periods}"
-            )
-        periods[i] = rows
-    return Plan(exp, periods)
+def verification_plan(doc: ResultsDocument) -> Plan:
+    """What to re-simulate of a results document read at level "spec" (a valid spec; trials
+    of it with their derived seeds and every period)."""
+    if doc.spec is None or not doc.trials:
+        raise VerifyError("spec: missing" if doc.spec is None else "trials: missing or empty")
+    return Plan(doc.spec, {t.index: [p.values() for p in t.periods] for t in doc.trials})
 
 
 def verify_trials(plan: Plan, batch_size: int = 20) -> Iterator[tuple[int, int, Mismatch | None]]:

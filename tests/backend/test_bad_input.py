@@ -299,12 +299,12 @@ def read_cases() -> dict[str, Case]:
 def results_doc() -> dict[str, Any]:
     """A real results document (`random`, 1 trial × 2 periods)."""
     from agent.presets import get_preset
-    from lab.results import document, run_experiment
+    from lab.results import ResultsDocument, run_experiment
     from lab.spec import ExperimentSpec
 
     spec = ExperimentSpec(controller=get_preset("random"), trials=1, steps=2000, period=1000)
     logs, _, sps = run_experiment(spec)
-    return document(spec, logs, sps, "random")
+    return ResultsDocument.from_run(spec, logs, sps, "random").dump()
 
 
 def corpus(doc: dict[str, Any]) -> dict[str, Case]:

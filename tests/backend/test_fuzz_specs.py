@@ -209,7 +209,7 @@ def test_accepted_bodies_round_trip_through_the_api_and_the_database(paused: Api
 
 def test_accepted_specs_round_trip_through_a_worker_and_the_results_file() -> None:
     from backend.worker import run_job
-    from lab.results import document, run_experiment
+    from lab.results import ResultsDocument, run_experiment
 
     @given(controller=mutated(CONTROLLERS), world=mutated(WORLDS))
     @settings(max_examples=12, deadline=None, derandomize=True, database=None)
@@ -225,7 +225,7 @@ def test_accepted_specs_round_trip_through_a_worker_and_the_results_file() -> No
         events = list(run_job(spec_json, [0], None, 1))
         assert events and events[-1].done
         logs, _, sps = run_experiment(spec)
-        doc = json.loads(json.dumps(document(spec, logs, sps, ctrl.name)))
+        doc = json.loads(json.dumps(ResultsDocument.from_run(spec, logs, sps, ctrl.name).dump()))
         assert ExperimentSpec.model_validate(doc["spec"]) == spec
         assert doc["spec"] == spec_json
 

@@ -256,11 +256,11 @@ def test_integers_are_integers(paused_api: Api, body: dict[str, Any], field: str
 def results_doc() -> dict[str, Any]:
     """A real results document (`random`, 1 trial × 2 periods)."""
     from agent.presets import get_preset
-    from lab.results import document, run_experiment
+    from lab.results import ResultsDocument, run_experiment
 
     spec = ExperimentSpec(controller=get_preset("random"), trials=1, steps=2000, period=1000)
     logs, _, sps = run_experiment(spec)
-    return document(spec, logs, sps, "random")
+    return ResultsDocument.from_run(spec, logs, sps, "random").dump()
 
 
 OUT_OF_RANGE = [("collisions", 12345.0), ("energy", 1.5), ("distance", -1.0), ("distance_mm", -2.0)]

@@ -35,13 +35,13 @@ TRIALS, STEPS, PERIOD, SEED = 3, 2000, 1000, 11
 def doc() -> Doc:
     """A real results document: `random` (no Q-nets, fast), 3 trials × 2 periods."""
     from agent.presets import get_preset
-    from lab.results import document, run_experiment
+    from lab.results import ResultsDocument, run_experiment
 
     spec = ExperimentSpec(
         controller=get_preset("random"), trials=TRIALS, steps=STEPS, period=PERIOD, seed=SEED
     )
     logs, _, sps = run_experiment(spec)
-    return document(spec, logs, sps, "random")
+    return ResultsDocument.from_run(spec, logs, sps, "random").dump()
 
 
 def post(api: Api, body: Doc, **params: str) -> Any:
@@ -248,10 +248,10 @@ def test_many_problems_are_reported_together_up_to_a_limit(paused_api: Api, doc:
     bad = copy.deepcopy(doc)
     for t in bad["trials"]:
         for p in t["periods"]:
-            p.update(energy=None, collisions=None, distance=None, distance_mm=None)
+            p.update(energy=None, collisions=None, distance=None, distance_mm="far")
     r = post(paused_api, bad)
     assert r.status_code == 422
-    assert len(r.json()["detail"]) == 20  # validation.MAX_PROBLEMS
+    assert len(r.json()["detail"]) == 20  # lab.results.MAX_PROBLEMS
     assert r.json()["message"].startswith("trials[0].periods[0].energy: expected a number")
 
 
@@ -354,8 +354,7 @@ def test_alec_import_bad_input_exits_2_with_one_line(live: Live, doc: Doc, tmp_p
     rejected = write(tmp_path / "rejected.json.gz", bad)
     one_line_error(
         alec("import", rejected, *server),
-        str(rejected),
-        "rejected by the server",
+        str(rejected),  # checked here, as the server would check it
         "trials[1].periods[0].energy: not a finite number",
     )
     assert live.services.store.list_experiments(limit=1, offset=0)[1] == 0

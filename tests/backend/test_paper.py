@@ -11,8 +11,9 @@ from typing import Any
 import pytest
 
 from lab.paper import TABLE_3
-from lab.report import differs, load_results, our_cell, read_document
+from lab.report import differs, load_results, our_cell
 from lab.reproduce import REPRODUCTION_WORLD
+from lab.results import read_json
 from tests.backend.helpers import Api
 
 RESULTS = Path(__file__).resolve().parents[2] / "results" / "gadanho2003-20x3000000"
@@ -20,7 +21,7 @@ SUBSET = ("ebii", "eb", "random", "ebii-switch-no-prediction")
 
 
 def _import(api: Api, controller: str) -> dict[str, Any]:
-    doc = read_document(RESULTS / f"{controller}.json.gz")
+    doc = read_json(RESULTS / f"{controller}.json.gz")
     r = api.client.post("/api/experiments/import", json=doc, headers=api.submit)
     assert r.status_code == 201, r.text
     out: dict[str, Any] = r.json()
@@ -64,7 +65,7 @@ def test_paper_page_is_alec_reports_content(paused_api: Api, imported: dict[str,
     )
 
     ends = {e["label"]: e for e in page["end_states"]}["ebii-switch-no-prediction"]
-    doc_ends = read_document(RESULTS / "ebii-switch-no-prediction.json.gz")["end_states"]
+    doc_ends = read_json(RESULTS / "ebii-switch-no-prediction.json.gz")["end_states"]
     assert {k: ends[k] for k in ("moving", "bumping", "stationary")} == doc_ends
     assert ends["paper"].startswith("8 bumping")
 

@@ -25,11 +25,11 @@ Doc = dict[str, Any]
 def doc() -> Doc:
     """A small results document of a controller with rules: alec-ii, 2 trials × 3 periods."""
     from agent.presets import get_preset
-    from lab.results import document, run_experiment
+    from lab.results import ResultsDocument, run_experiment
 
     spec = ExperimentSpec(controller=get_preset("alec-ii"), trials=2, steps=3000, period=1000)
     logs, _, sps = run_experiment(spec)
-    return document(spec, logs, sps, "alec-ii")
+    return ResultsDocument.from_run(spec, logs, sps, "alec-ii").dump()
 
 
 @pytest.fixture

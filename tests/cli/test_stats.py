@@ -159,7 +159,7 @@ def test_compare_bad_inputs_exit_2_with_one_line(
     del doc["trials"][0]["periods"][3]["collisions"]
     write(no_key, doc)
     _one_line_error(
-        invoke(app, "compare", a, no_key), str(no_key), "trials[0].periods[3]", "'collisions'"
+        invoke(app, "compare", a, no_key), str(no_key), "trials[0].periods[3].collisions: Field"
     )
 
     short = write(tmp_path / "short.json", results_doc("eb", periods=5))

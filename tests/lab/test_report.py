@@ -13,14 +13,8 @@ import numpy as np
 import pytest
 
 from lab.paper import FIGURES, REFERENCE, TABLE_3, TABLE_4, TABLE_5, TABLES, Text, Value
-from lab.report import (
-    PRESET_COLORS,
-    ReportOptions,
-    ResultsFormatError,
-    controller_color,
-    load_results,
-    write_report,
-)
+from lab.report import PRESET_COLORS, ReportOptions, controller_color, load_results, write_report
+from lab.results import ResultsFormatError
 from lab.stats import summary
 
 PRESETS = (
@@ -181,14 +175,14 @@ def _broken(kind: str) -> str:
 @pytest.mark.parametrize(
     ("kind", "message"),
     [
-        ("no-trials", "missing key 'trials'"),
-        ("no-energy", "trials[1].periods[2]: missing key 'energy'"),
-        ("partial-reinforcement", "trials[0].periods[1]: missing key 'reinforcement'"),
-        ("ragged", "trials[2] has 3 periods, trials[0] has 4"),
+        ("no-trials", "trials: Field required"),
+        ("no-energy", "trials[1].periods[2].energy: Field required"),
+        ("partial-reinforcement", "trials[0].periods[1].reinforcement: Field required"),
+        ("ragged", "trials[2].periods: has 3 periods, trials[0] has 4"),
         ("text-value", "trials[0].periods[0].collisions: expected a number, got str"),
         ("nan", "trials[0].periods[0].distance: not a finite number"),
-        ("summary", "'summary_periods' must be in 1..4, got 9"),
-        ("period-type", "'period' must be int, got str"),
+        ("summary", "summary_periods: must be in 1..4, got 9"),
+        ("period-type", "period: expected an integer, got str"),
     ],
 )
 def test_load_results_names_file_and_key(tmp_path: Path, kind: str, message: str) -> None:
@@ -329,7 +323,7 @@ def test_write_report_names_a_bad_file(tmp_path: Path) -> None:
     good = write(tmp_path / "ebii.json", results_doc("ebii"))
     bad = tmp_path / "bad.json"
     bad.write_text("{}", encoding="utf-8")
-    with pytest.raises(ResultsFormatError, match=re.escape(f"{bad}: missing key 'controller'")):
+    with pytest.raises(ResultsFormatError, match=re.escape(f"{bad}: controller: Field required")):
         write_report([good, bad], tmp_path / "out")
     with pytest.raises(ValueError, match="no results files"):
         write_report([], tmp_path / "out")
@@ -396,10 +390,10 @@ def test_report_tabulates_trigger_rates_and_rule_counts(tmp_path: Path) -> None:
 @pytest.mark.parametrize(
     ("value", "message"),
     [
-        (None, "trials[2]: missing key 'rules'"),
-        ("many", "trials[1].rules: expected a number, got str"),
-        (-1, "'rules' must not be negative"),
-        (3.5, "trials[1].rules: expected a whole number, got 3.5"),
+        (None, "trials[2].rules: Field required"),
+        ("many", "trials[1].rules: expected an integer, got str"),
+        (-1, "trials[1].rules: must not be negative, got -1"),
+        (3.5, "trials[1].rules: expected an integer, got float"),
     ],
 )
 def test_load_results_checks_rule_counts(tmp_path: Path, value: object, message: str) -> None:

@@ -11,9 +11,8 @@ import pytest
 from typer.testing import CliRunner
 
 from cli.main import app
-from lab.report import read_document
 from lab.reproduce import REPRODUCTION_WORLD, Plan, ReproductionError, paper_controllers, reproduce
-from lab.results import document, run_experiment
+from lab.results import ResultsDocument, read_json, run_experiment
 
 CONTROLLERS = ("random", "alec-ii")
 
@@ -44,8 +43,8 @@ def test_chunked_parallel_run_equals_one_batch(tmp_path: Path) -> None:
     for name, path in zip(CONTROLLERS, paths, strict=True):
         exp = p.experiment(name)
         logs, _, sps = run_experiment(exp)  # all four trials in one batch, in this process
-        whole = document(exp, logs, sps, name)
-        merged = read_document(path)
+        whole = ResultsDocument.from_run(exp, logs, sps, name).dump()
+        merged = read_json(path)
         assert merged["spec"]["world"]["name"] == REPRODUCTION_WORLD == "gadanho2003v2"
         assert trials_of(merged) == trials_of(whole)
         assert merged["summary"] == whole["summary"]
@@ -55,14 +54,14 @@ def test_chunked_parallel_run_equals_one_batch(tmp_path: Path) -> None:
 def test_resume_runs_only_what_is_missing(tmp_path: Path) -> None:
     p = plan(tmp_path)
     reproduce(p, jobs=1, echo=lambda _: None)
-    before = read_document(p.final_path("alec-ii"))
+    before = read_json(p.final_path("alec-ii"))
     p.final_path("alec-ii").unlink()
     p.part_path("alec-ii", 2, 4).unlink()
     lines: list[str] = []
     reproduce(p, jobs=1, echo=lines.append)
     assert lines[0] == "1 chunk(s) to run of 2 controller(s)"
     assert lines[1].startswith("alec-ii: trials 2-3 done")
-    after = read_document(p.final_path("alec-ii"))
+    after = read_json(p.final_path("alec-ii"))
     assert after.pop("trial_steps_per_s") > 0 and before.pop("trial_steps_per_s") > 0
     assert after == before
 

@@ -9,14 +9,15 @@ current preset would run (`make reproduce`)."""
 
 from __future__ import annotations
 
+import gzip
+import json
 from pathlib import Path
 
 import pytest
 
-from lab.report import load_results, read_document
+from lab.report import load_results
 from lab.reproduce import Plan, paper_controllers
-from lab.results import run_experiment
-from lab.spec import ExperimentSpec
+from lab.results import ResultsDocument, run_experiment
 from sim.spec import world_preset
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -38,8 +39,8 @@ def test_every_paper_controller_has_its_results_file() -> None:
 @pytest.mark.parametrize("controller", paper_controllers())
 def test_first_reproduction_is_its_preset_in_the_frozen_world(controller: str) -> None:
     path = FIRST.final_path(controller)
-    doc = read_document(path)
-    spec = ExperimentSpec.model_validate(doc["spec"])
+    spec = ResultsDocument.read(path, level="complete").spec
+    assert spec is not None
     assert spec.world == world_preset("gadanho2003")
     assert spec.controller.name == controller
     assert (spec.trials, spec.steps, spec.seed) == (20, 3_000_000, 2003)
@@ -54,10 +55,22 @@ def test_first_reproduction_holds_what_this_code_computes(controller: str) -> No
     default) can change the numbers under the same spec. Rerun the first period of trial 0 and
     of trial 11 (the one that started inside a lamp's guard before the start-position fix) from
     the stored spec and compare bit for bit."""
-    doc = read_document(FIRST.final_path(controller))
-    exp = ExperimentSpec.model_validate(doc["spec"])
-    logs, _, _ = run_experiment(exp, indices=[0, 11], stop_after_period=0)
+    doc = ResultsDocument.read(FIRST.final_path(controller), level="complete")
+    assert doc.spec is not None
+    logs, _, _ = run_experiment(doc.spec, indices=[0, 11], stop_after_period=0)
     for log in logs:
-        stored = dict(doc["trials"][log.index]["periods"][0])
-        stored.pop("period", None)
+        stored = doc.trials[log.index].periods[0].values()
         assert log.periods[0] == stored, f"{controller} trial {log.index} no longer reruns"
+
+
+@pytest.mark.parametrize("controller", paper_controllers())
+def test_a_committed_file_reads_and_writes_back_byte_for_byte(
+    controller: str, tmp_path: Path
+) -> None:
+    """`ResultsDocument` is the one reader and writer: what it reads it writes back unchanged
+    (the spec as stored, even where today's ExperimentSpec has fields the file predates)."""
+    path = FIRST.final_path(controller)
+    doc = ResultsDocument.read(path, level="complete")
+    doc.write(tmp_path / path.name)
+    assert (tmp_path / path.name).read_bytes() == path.read_bytes()
+    assert json.loads(gzip.decompress(path.read_bytes())) == doc.dump()

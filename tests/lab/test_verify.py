@@ -16,6 +16,7 @@ import pytest
 from typer.testing import CliRunner
 
 from cli.main import app
+from lab.results import ResultsDocument
 from lab.verify import Mismatch, VerifyError, compare_period, verification_plan
 
 runner = CliRunner()
@@ -62,9 +63,9 @@ def test_one_altered_value_is_a_mismatch_at_that_period(
     ("change", "message"),
     [
         (lambda d: d["trials"][0].update(seed=1), "trials[0].seed: 1 is not trial 0's seed"),
-        (lambda d: d["trials"][1]["periods"].pop(), "trials[1].periods: 2 periods, the spec has 3"),
-        (lambda d: d.pop("spec"), "spec: Input should be"),
-        (lambda d: d.update(trials=[]), "trials: missing or empty"),
+        (lambda d: d["trials"][1]["periods"].pop(), "trials[1].periods: expected 3 periods"),
+        (lambda d: d.pop("spec"), "spec: Field required"),
+        (lambda d: d.update(trials=[]), "trials: is empty"),
     ],
 )
 def test_an_unusable_file_exits_2_with_one_line(
@@ -96,8 +97,9 @@ def test_compare_period_names_the_first_differing_indicator() -> None:
         3, 4, "distance", 1.5, 1.0
     )
     assert compare_period(3, 9, None, got) == Mismatch(3, 9, "period", None, None)
+    doc = ResultsDocument.model_validate({"controller": "random", "spec": _spec(), "trials": []})
     with pytest.raises(VerifyError, match="trials: missing"):
-        verification_plan({"spec": json.loads(json.dumps(_spec()))})
+        verification_plan(doc)
 
 
 def _spec() -> dict[str, Any]:

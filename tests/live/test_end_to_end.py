@@ -257,14 +257,14 @@ def test_the_live_view_starts_at_the_period_or_step_asked_for(
 def imported(service: Service) -> int:
     """A small results document (alec-ii, 2 trials × 3 periods) imported: no checkpoints."""
     from agent.presets import get_preset
-    from lab.results import document, run_experiment
+    from lab.results import ResultsDocument, run_experiment
     from lab.spec import ExperimentSpec
 
     spec = ExperimentSpec(controller=get_preset("alec-ii"), trials=2, steps=6000, period=2000)
     logs, _, sps = run_experiment(spec)
     r = httpx.post(
         f"{service.base}/api/experiments/import",
-        json=document(spec, logs, sps, "alec-ii"),
+        json=ResultsDocument.from_run(spec, logs, sps, "alec-ii").dump(),
         headers={"Authorization": f"Bearer {service.token}"},
         timeout=60,
     )
