@@ -1,7 +1,7 @@
 """The single builder: a `ControllerSpec` becomes the runtime controller of a batch of trials.
 
 Nothing else branches on preset names: every variant is a combination of the goal system
-(`agent/goals.py`, or EB's emotion model `agent/emotion.py` when `goal.model` is 'eb'), the
+(`agent/goals.py`, or EB's emotion model `agent/eb.py` when `goal.model` is 'eb'), the
 adaptive system (`agent/adaptive.py`), the cognitive system
 (`agent/cognitive.py`) and the behaviours (`agent/behaviours.py`), switched by spec fields.
 
@@ -18,7 +18,8 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numba import njit
 
-from agent import emotion, goals
+from agent import eb as emotion
+from agent import goals, homeostasis
 from agent.behaviours import behaviours_kernel, pack_behaviours
 from agent.cognitive import RuleBank
 from agent.selection import boltzmann_select
@@ -136,12 +137,12 @@ class BatchController:
         self.rng = rng
         """The trials' random streams (shared with the world; this uses STREAM_AGENT)."""
         eb = spec.goal.model == "eb"
-        self.goal_params = None if eb else goals.goal_params(spec.goal, spec.triggers)
+        self.goal_params = None if eb else homeostasis.goal_params(spec.goal, spec.triggers)
         self.emotion_params = emotion.emotion_params(spec.goal, spec.triggers) if eb else None
-        self.gs = goals.GoalState.create(n)
+        self.gs = homeostasis.GoalState.create(n)
         self.es = emotion.EmotionState.create(n) if eb else None
         """EB's emotion state (None for the homeostatic goal system)."""
-        self.out = goals.GoalOut.create(n)
+        self.out = homeostasis.GoalOut.create(n)
         self.qbank: QBank | None = None
         if spec.qnet is not None:
             from agent.adaptive import QBank  # torch only for controllers with Q-nets
@@ -314,7 +315,7 @@ class BatchController:
     def get_state(self, i: int) -> dict[str, np.ndarray]:
         """Trial i's complete controller state (copies), flat names."""
         d = {f"c.{f}": np.array(getattr(self, f)[i]) for f in STATE_FIELDS}
-        d.update({f"g.{k}": v for k, v in goals.get_state(self.gs, i).items()})
+        d.update({f"g.{k}": v for k, v in homeostasis.get_state(self.gs, i).items()})
         if self.es is not None:
             d.update({f"e.{k}": v for k, v in emotion.get_state(self.es, i).items()})
         if self.qbank is not None:
@@ -326,7 +327,7 @@ class BatchController:
     def set_state(self, i: int, d: dict[str, np.ndarray]) -> None:
         for f in STATE_FIELDS:
             getattr(self, f)[i] = d[f"c.{f}"]
-        goals.set_state(self.gs, i, _strip(d, "g."))
+        homeostasis.set_state(self.gs, i, _strip(d, "g."))
         if self.es is not None:
             emotion.set_state(self.es, i, _strip(d, "e."))
         if self.qbank is not None:

@@ -30,7 +30,7 @@ BEHAVIOURS = ("avoid_obstacles", "seek_light", "wall_following")
 """The three behaviours, in array order (spec §4)."""
 
 FEELINGS = ("hunger", "pain", "restlessness", "eating", "smell", "warmth", "proximity")
-"""The feelings of the reconstructed EB emotion model, in array order (`agent/emotion.py`)."""
+"""The feelings of the reconstructed EB emotion model, in array order (`agent/eb.py`)."""
 
 EMOTIONS = ("happiness", "sadness", "fear", "anger")
 """The four emotions of EB [spec §6.3, RECALLED], in array order; ties of intensity go to the
@@ -108,7 +108,7 @@ class EmotionWeights(Frozen):
 
 
 class EmotionSpec(Frozen):
-    """The reconstructed EB emotion model (spec §6.3; `agent/emotion.py`). Gadanho & Hallam (2001b)
+    """The reconstructed EB emotion model (spec §6.3; `agent/eb.py`). Gadanho & Hallam (2001b)
     were not retrievable: the structure (feelings → four emotions, hormone feedback on perception,
     φ = ± intensity of the dominant emotion, triggers on emotional change) follows spec §6.3 and
     the paper's §3.1 summary; every number below is [DEFAULT], not from the original."""

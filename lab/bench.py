@@ -17,9 +17,9 @@ from typing import Any
 import numpy as np
 
 from agent.behaviours import behaviour_reference
-from agent.emotion import EmotionReference
-from agent.goals import GoalReference
 from agent.presets import get_preset
+from agent.reference.eb import EmotionReference
+from agent.reference.goals import GoalReference
 from agent.selection import boltzmann_select
 from agent.spec import ControllerSpec
 from lab.runner import Batch
@@ -71,7 +71,7 @@ class NaiveController:
             self.q = NaiveQAgent(spec.qnet, seed)
         self.rules: Any = None
         if spec.cognitive is not None:
-            from agent.cognitive import ScalarRuleSystem
+            from agent.reference.rules import ScalarRuleSystem
 
             self.rules = ScalarRuleSystem(spec.cognitive, 3, 6)
         self.behaviour, self.x_prev, self.decided = 0, np.zeros(6), False

@@ -19,7 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from agent.controller import BatchController
-from agent.goals import EV_TRIGGER, describe_events
+from agent.events import EV_TRIGGER, describe_events
 from agent.spec import BEHAVIOURS, INPUTS
 from lab import accumulators as ind
 from lab.runner import Batch, PeriodRecord

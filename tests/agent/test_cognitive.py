@@ -12,7 +12,9 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from agent.cognitive import (
+from agent.cognitive import STATE_KEYS, RuleBank
+from agent.reference.rules import ScalarRule, ScalarRuleSystem
+from agent.rule_kernels import (
     BEH,
     CREATED,
     EMPTY,
@@ -21,10 +23,6 @@ from agent.cognitive import (
     LAST,
     NM,
     PM,
-    STATE_KEYS,
-    RuleBank,
-    ScalarRule,
-    ScalarRuleSystem,
     _merge,
     granule,
     information_gain,

@@ -1,4 +1,4 @@
-"""EB's reconstructed emotion model (agent/emotion.py): the batched kernel against the scalar
+"""EB's reconstructed emotion model (agent/eb.py): the batched kernel against the scalar
 reference, hand-computed feeling → emotion → hormone dynamics, triggers, the spec, the preset, and
 EB through the runner (determinism, checkpoint resume)."""
 
@@ -13,8 +13,8 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from pydantic import ValidationError
 
-from agent import goals
-from agent.emotion import (
+from agent import events, goals, homeostasis
+from agent.eb import (
     ANGER,
     EATING,
     FEAR,
@@ -28,26 +28,24 @@ from agent.emotion import (
     SADNESS,
     SMELL,
     WARMTH,
-    EmotionReference,
     EmotionState,
     emotion_params,
     emotion_step,
     get_state,
     set_state,
 )
-from agent.goals import (
+from agent.events import (
     EV_EMOTION_DOMINANT,
     EV_EMOTION_DOWN,
     EV_EMOTION_TIMEOUT,
     EV_EMOTION_UP,
     EV_TRIGGER,
-    WELFARE,
-    GoalOut,
-    GoalState,
-    StepResult,
     transition_bit,
 )
+from agent.homeostasis import WELFARE, GoalOut, GoalState
 from agent.presets import EBII, PRESETS, get_preset
+from agent.reference.eb import EmotionReference
+from agent.reference.goals import StepResult
 from agent.spec import (
     EMOTIONS,
     FEELINGS,
@@ -138,7 +136,7 @@ class Both:
         )
         assert out_row(self.out, 0) == r, f"kernel != reference at t={self.t}"
         assert_same(get_state(self.es, 0), self.ref.state_dict())
-        assert_same(goals.get_state(self.gs, 0), self.ref.goal_state_dict())
+        assert_same(homeostasis.get_state(self.gs, 0), self.ref.goal_state_dict())
         self.t += 1
         return r
 
@@ -257,11 +255,11 @@ def test_kernel_matches_reference(name: str) -> None:
             triggers_seen += r.trigger
     for i, ref in enumerate(refs):
         assert_same(get_state(es, i), ref.state_dict())
-        assert_same(goals.get_state(gs, i), ref.goal_state_dict())
+        assert_same(homeostasis.get_state(gs, i), ref.goal_state_dict())
     assert (dominant > 0).all(), f"every emotion should dominate sometimes: {dominant}"
     assert seen_events & EV_EMOTION_DOMINANT
     assert seen_events & EV_EMOTION_UP and seen_events & EV_EMOTION_DOWN
-    assert seen_events & goals.EV_STATE_CHANGE_MASK  # homeostatic states are still tracked
+    assert seen_events & events.EV_STATE_CHANGE_MASK  # homeostatic states are still tracked
     timeout = goal.emotion.unhappy_timeout
     if timeout and (triggers.mode == "events" or triggers.interval > timeout):
         assert seen_events & EV_EMOTION_TIMEOUT  # (never when the schedule comes first)
@@ -294,7 +292,7 @@ def test_state_round_trip_resumes_identically() -> None:
         pass
     gs2, es2 = GoalState.create(6), EmotionState.create(6)
     for i in range(6):  # also permutes the trials
-        goals.set_state(gs2, 5 - i, goals.get_state(gs, i))
+        homeostasis.set_state(gs2, 5 - i, homeostasis.get_state(gs, i))
         set_state(es2, 5 - i, get_state(es, i))
     for i in range(6):
         assert_same(get_state(es2, 5 - i), get_state(es, i))
@@ -310,7 +308,7 @@ def test_state_round_trip_resumes_identically() -> None:
 def test_values_are_exactly_ebii() -> None:
     """EB feeds the Q-nets the same energy, welfare, activity (and keeps the same states)."""
     inputs = random_inputs(seed=11, n=4, steps=800)
-    ebii = goals.goal_params(GoalSpec(), TriggerSpec())
+    ebii = homeostasis.goal_params(GoalSpec(), TriggerSpec())
     gs_h = GoalState.create(4)
     out_h = GoalOut.create(4)
     for t, _, gs, _ in run_kernel(emotion_params(EB, TriggerSpec()), inputs):
@@ -354,7 +352,7 @@ def test_bump_makes_fear_dominant_and_hormones_bias_perception() -> None:
     assert b.emotion == pytest.approx([happiness, 0.0, fear, anger])
     assert r.phi == pytest.approx(-fear)
     assert r.trigger and r.events & EV_EMOTION_DOMINANT
-    assert r.events & transition_bit(WELFARE, goals.K_TO_DANGER)  # informational
+    assert r.events & transition_bit(WELFARE, events.K_TO_DANGER)  # informational
     # hormones: max(E, 0.95·H)
     assert b.hormone == pytest.approx([0.95 * 0.5, 0.0, fear, anger])
 
@@ -543,7 +541,7 @@ def test_spec_tables_and_packing() -> None:
     with pytest.raises(ValueError, match="model"):
         emotion_params(GoalSpec(), TriggerSpec())
     with pytest.raises(ValueError, match="model"):
-        goals.goal_params(EB, TriggerSpec())
+        homeostasis.goal_params(EB, TriggerSpec())
 
 
 def test_dumps_keep_homeostatic_specs_unchanged() -> None:

@@ -12,15 +12,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from agent.goals import (
-    ACCEPTABLE,
-    ACTIVITY,
-    AVAILABILITY,
-    CATEGORY_NAMES,
-    DANGER,
-    DANGEROUS,
-    DEFICIENT,
-    ENERGY,
+from agent.events import (
     EV_AVAIL_DOWN,
     EV_AVAIL_SIGNIFICANT,
     EV_AVAIL_UP,
@@ -35,22 +27,31 @@ from agent.goals import (
     K_TARGET_TO_RECOVERY,
     K_TO_DANGER,
     K_TO_TARGET,
+    describe_events,
+    transition_bit,
+)
+from agent.goals import goal_step
+from agent.homeostasis import (
+    ACCEPTABLE,
+    ACTIVITY,
+    AVAILABILITY,
+    CATEGORY_NAMES,
+    DANGER,
+    DANGEROUS,
+    DEFICIENT,
+    ENERGY,
     LIGHT,
     OPTIMAL,
     RECOVERY,
     TARGET,
     WELFARE,
     GoalOut,
-    GoalReference,
     GoalState,
-    StepResult,
-    describe_events,
     get_state,
     goal_params,
-    goal_step,
     set_state,
-    transition_bit,
 )
+from agent.reference.goals import GoalReference, StepResult
 from agent.spec import VARIABLES, GoalSpec, TriggerSpec
 
 DEFAULT = GoalSpec()

@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from agent.goals import describe_events
+from agent.events import describe_events
 from agent.spec import BEHAVIOURS, INPUTS
 from lab.bundle import save_bundle
 from live.replay import TRAIL_STEPS, Replay
