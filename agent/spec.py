@@ -11,6 +11,7 @@ from typing import Annotated, Any, Literal, Self
 
 from pydantic import (
     BaseModel,
+    ConfigDict,
     Field,
     SerializerFunctionWrapHandler,
     model_serializer,
@@ -42,7 +43,8 @@ Coefficient = Annotated[float, Field(ge=-10, le=10)]
 
 
 class Frozen(BaseModel):
-    model_config = SPEC_CONFIG  # finite floats only, as every spec
+    # finite floats only, as every spec; each field's docstring is its OpenAPI description
+    model_config = ConfigDict(**SPEC_CONFIG, use_attribute_docstrings=True)
 
     @model_validator(mode="before")
     @classmethod
@@ -459,7 +461,10 @@ class ControllerSpec(Frozen):
     """'boltzmann' selects by Q-values (+ rule bonus); 'random' uniformly (Random, fn 6);
     'scripted' follows `script` every step (a diagnostic, not a controller of the paper)."""
     goal: GoalSpec = GoalSpec()
+    """The goal system: ALEC's homeostatic one (EBII) or EB's emotion model, and its
+    well-being coefficients."""
     triggers: TriggerSpec = TriggerSpec()
+    """When behaviour is re-selected: on goal-system events, or at a fixed interval."""
     qnet: QNetSpec | None = QNetSpec()
     """The adaptive system; must be null when selector is 'random'."""
     cognitive: CognitiveSpec | None = None

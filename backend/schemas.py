@@ -14,7 +14,7 @@ from pydantic.config import JsonDict
 
 from agent.presets import PRESETS
 from agent.spec import ControllerSpec
-from lab.spec import ExperimentSpec
+from lab.spec import ExperimentSpec, Seed, Steps, Trials
 from sim.spec import DEFAULT_WORLD, Name, WorldSpec
 
 Status = Literal["queued", "running", "completed", "failed", "cancelled"]
@@ -123,16 +123,16 @@ class ExperimentCreate(BaseModel):
     world: SkipValidation[WorldSpec | str | None] = None
     """A WorldSpec object or a world preset name (`GET /api/presets` lists them); default: the
     calibrated reproduction world, 'gadanho2003v2'."""
-    trials: Annotated[int | None, Field(ge=1, le=10_000, strict=True)] = None
+    trials: Annotated[Trials | None, Field(strict=True)] = None
     """Independent trials (default 100)."""
-    steps: Annotated[int | None, Field(ge=1, le=100_000_000, strict=True)] = None
+    steps: Annotated[Steps | None, Field(strict=True)] = None
     """Steps per trial (default 3,000,000)."""
-    period: Annotated[int | None, Field(ge=1, le=100_000_000, strict=True)] = None
+    period: Annotated[Steps | None, Field(strict=True)] = None
     """Steps per period; must divide `steps` and be a multiple of the world's distance window
     (default 50,000)."""
-    seed: Annotated[int | None, Field(ge=0, lt=2**63, strict=True)] = None
+    seed: Annotated[Seed | None, Field(strict=True)] = None
     """Root seed; trial i's seed derives from (seed, i) alone (default 0)."""
-    summary_steps: Annotated[int | None, Field(ge=1, le=100_000_000, strict=True)] = None
+    summary_steps: Annotated[Steps | None, Field(strict=True)] = None
     """Steps summarised by `/summary` at the end of each trial (default 500,000)."""
 
 

@@ -5,16 +5,24 @@ from __future__ import annotations
 from typing import Annotated, Any, Self
 
 import numpy as np
-from pydantic import BaseModel, Field, model_validator
+from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from agent.spec import ControllerSpec
 from sim.spec import DEFAULT_WORLD, SPEC_CONFIG, WorldSpec, reject_loose_ints, world_preset
+
+Trials = Annotated[int, Field(ge=1, le=10_000)]
+"""A trial count (also `POST /api/experiments`' bound)."""
+Steps = Annotated[int, Field(ge=1, le=100_000_000)]
+"""A number of steps: a trial's, a period's, the summary's."""
+Seed = Annotated[int, Field(ge=0, lt=2**63)]
+"""A root seed (a 63-bit integer: every database stores it)."""
 
 
 class ExperimentSpec(BaseModel):
     """What `alec run` and `POST /api/experiments` take. Immutable once created."""
 
-    model_config = SPEC_CONFIG
+    # each field's docstring is its OpenAPI description
+    model_config = ConfigDict(**SPEC_CONFIG, use_attribute_docstrings=True)
 
     @model_validator(mode="before")
     @classmethod
@@ -26,15 +34,15 @@ class ExperimentSpec(BaseModel):
     world: WorldSpec = Field(default_factory=lambda: world_preset(DEFAULT_WORLD))
     """The world configuration (the calibrated reproduction world, `sim.spec.DEFAULT_WORLD`,
     by default)."""
-    trials: Annotated[int, Field(ge=1, le=10_000)] = 100
+    trials: Trials = 100
     """[PAPER §5.3] independent trials, each a new robot at a random start pose."""
-    steps: Annotated[int, Field(ge=1, le=100_000_000)] = 3_000_000
+    steps: Steps = 3_000_000
     """[PAPER §5.3] steps per trial."""
-    period: Annotated[int, Field(ge=1, le=100_000_000)] = 50_000
+    period: Steps = 50_000
     """[PAPER §5.3] steps per period (60 periods of 50,000 in the paper)."""
-    seed: Annotated[int, Field(ge=0, lt=2**63)] = 0
+    seed: Seed = 0
     """Root seed; trial i's streams derive from (seed, i) alone."""
-    summary_steps: Annotated[int, Field(ge=1, le=100_000_000)] = 500_000
+    summary_steps: Steps = 500_000
     """[PAPER §5.3] tables summarise the last 500,000 steps of each trial (last 1/6 if shorter)."""
 
     end_moving_mm: Annotated[float, Field(ge=0, le=1000)] = 10.0

@@ -44,14 +44,27 @@ export function deepEqual(a: unknown, b: unknown): boolean {
   return ka.every((k) => deepEqual((a as Record<string, unknown>)[k], (b as Record<string, unknown>)[k]));
 }
 
-function hint(meta: FieldMeta | undefined): string {
+/** A field's bounds from its schema, e.g. "> 0, ≤ 100"; '' without any. */
+export function bounds(meta: FieldMeta | undefined): string {
   if (!meta) return '';
-  const bounds: string[] = [];
-  if (meta.minimum !== undefined) bounds.push(`≥ ${meta.minimum}`);
-  if (meta.exclusiveMinimum !== undefined) bounds.push(`> ${meta.exclusiveMinimum}`);
-  if (meta.maximum !== undefined) bounds.push(`≤ ${meta.maximum.toLocaleString('en-US')}`);
-  if (meta.exclusiveMaximum !== undefined) bounds.push(`< ${meta.exclusiveMaximum.toLocaleString('en-US')}`);
-  return [meta.description, bounds.join(', ')].filter(Boolean).join(' ');
+  const out: string[] = [];
+  if (meta.minimum !== undefined) out.push(`≥ ${meta.minimum.toLocaleString('en-US')}`);
+  if (meta.exclusiveMinimum !== undefined) out.push(`> ${meta.exclusiveMinimum.toLocaleString('en-US')}`);
+  if (meta.maximum !== undefined) out.push(`≤ ${meta.maximum.toLocaleString('en-US')}`);
+  if (meta.exclusiveMaximum !== undefined) out.push(`< ${meta.exclusiveMaximum.toLocaleString('en-US')}`);
+  return out.join(', ');
+}
+
+/** The help shown under a field: its description (the spec field's docstring, through the
+ * OpenAPI document) and its bounds; null when the schema has neither. */
+function fieldHelp(key: string): HTMLElement | null {
+  const meta = FIELDS[key];
+  const text = (meta?.description ?? '').replace(/\s+/g, ' ').trim();
+  const range = bounds(meta);
+  if (!text && !range) return null;
+  return h('div', { class: 'field-help', id: `help-${key.replace(/\W/g, '-')}`, 'data-help-for': key },
+    text ? h('span', { class: 'field-description' }, text) : null,
+    range ? h('span', { class: 'field-bounds' }, `${text ? ' ' : ''}Range: ${range}.`) : null);
 }
 
 /** The top-level numbers: empty means "the server's default" (the paper's protocol). */
@@ -86,8 +99,10 @@ export function submitForm(presets: Preset[], opts: SubmitFormOptions): HTMLForm
     const id = `f-${key.replace(/\W/g, '-')}`;
     input.id = id;
     input.setAttribute('name', key);
-    const wrap = h('div', { class: 'field' }, h('label', { for: id, title: hint(FIELDS[key]) || null }, label), input, extra ?? null);
+    const help = fieldHelp(key);
+    const wrap = h('div', { class: 'field' }, h('label', { for: id }, label), input, extra ?? null, help);
     register(key, wrap, input);
+    if (help) input.setAttribute('aria-describedby', `${help.id} ${input.getAttribute('aria-describedby') ?? ''}`.trim());
     return wrap;
   };
 

@@ -1,6 +1,6 @@
 import { afterEach, beforeEach, describe, expect, it, vi } from 'vitest';
 import type { Preset } from '../src/api';
-import { deepEqual, submitForm } from '../src/form';
+import { bounds, deepEqual, submitForm } from '../src/form';
 
 const spec = { name: 'ebii', selector: 'boltzmann', goal: { c_s: 0.6, variables: ['energy', 'welfare'] }, qnet: null, triggers: { on_state_change: true } };
 const presets = [
@@ -124,5 +124,21 @@ describe('deepEqual', () => {
     expect(deepEqual({ a: [1, { b: null }] }, { a: [1, { b: null }] })).toBe(true);
     expect(deepEqual({ a: 1 }, { a: 1, b: 2 })).toBe(false);
     expect(deepEqual([1], { 0: 1 })).toBe(false);
+  });
+});
+
+describe('field help', () => {
+  it('writes the schema bounds as the form shows them', () => {
+    expect(bounds({ exclusiveMinimum: 0, maximum: 100 })).toBe('> 0, ≤ 100');
+    expect(bounds({ minimum: 1, maximum: 10_000 })).toBe('≥ 1, ≤ 10,000');
+    expect(bounds({ type: 'string' })).toBe('');
+    expect(bounds(undefined)).toBe('');
+  });
+
+  it('shows each field\'s description and bounds under its input', () => {
+    const form = submitForm(presets, { onCreated: () => {} });
+    const help = form.querySelector('[data-help-for="trials"]');
+    expect(help?.textContent).toMatch(/^Independent trials.*Range: ≥ 1, ≤ 10,000\.$/);
+    expect(form.querySelector('[name="trials"]')?.getAttribute('aria-describedby')).toContain(help?.id);
   });
 });

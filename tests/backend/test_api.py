@@ -235,6 +235,12 @@ def test_openapi_documents_fields_and_examples(paused_api: Api) -> None:
     for name in ("ExperimentPublic", "CurvesPublic", "SummaryPublic", "CompareResponse"):
         s = schema["components"]["schemas"][name]
         assert s["examples"] and all(p.get("description") for p in s["properties"].values())
+    # the spec models' field docstrings (use_attribute_docstrings): the dashboard form's help
+    specs = ("ControllerSpec", "GoalSpec", "TriggerSpec", "QNetSpec", "CognitiveSpec")
+    for name in (*specs, "Categories", "BehaviourSpec", "EmotionSpec", "ExperimentSpec"):
+        props = schema["components"]["schemas"][name]["properties"]
+        undocumented = [k for k, p in props.items() if not p.get("description")]
+        assert not undocumented, (name, undocumented)
 
 
 def test_create_schema_bounds_match_experiment_spec() -> None:

@@ -22,3 +22,11 @@ TIMEOUT_S = 150
 
 def test_dashboard_end_to_end(browser_tools: Any, alec_server: Any) -> None:
     print(run_browser_script(browser_tools, "e2e.mjs", alec_server, TIMEOUT_S))
+
+
+def test_the_form_shows_each_fields_description_and_bounds(
+    browser_tools: Any, alec_server: Any
+) -> None:
+    """The help text under a field is what the spec's docstring and bounds say (through the
+    OpenAPI schema): `tests/frontend/form_help.mjs` reads it as rendered, e.g. the temperature's."""
+    print(run_browser_script(browser_tools, "form_help.mjs", alec_server, 60))

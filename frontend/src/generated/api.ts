@@ -469,72 +469,112 @@ export interface components {
         BehaviourSpec: {
             /**
              * Forward
+             * @description [DEFAULT D3] straight-ahead wheel speed of every behaviour.
              * @default 10
              */
             forward: number;
             /**
              * Spin
+             * @description [DEFAULT D3] wheel speed magnitude of an on-the-spot turn: 10, Michel's motor limit
+             *     [SRC manual], turns 0.2 rad per step, 180° in 16 steps. The first calibration's 8 needed
+             *     about 20 steps before the back faced a lamp, half a release window (docs/calibration.md §6).
              * @default 10
              */
             spin: number;
             /**
              * Avoid Threshold
+             * @description [DEFAULT D3] avoid obstacles turns away when max(L, R) of the front sensors exceeds this.
              * @default 0.3
              */
             avoid_threshold: number;
             /**
              * Avoid Clear
+             * @description [DEFAULT D3] what avoid obstacles does once nothing is in front. 'forward' drives straight
+             *     on (the first calibration: the rear sensors then saw the lamp for a few steps only).
+             *     'still' (docs/calibration.md §6) drives on only while some sensor still sees an
+             *     obstacle above `avoid_still_below` (backing off from it) and then stands still: it avoids
+             *     obstacles and nothing else, so a robot that turned its back to a source stays in its light.
              * @default still
              * @enum {string}
              */
             avoid_clear: "forward" | "still";
             /**
              * Avoid Still Below
+             * @description [DEFAULT D3] with `avoid_clear` 'still': stand still once no sensor reads more than this
+             *     (above Michel's noise floor of 6/1023). A contact between two sensors' directions (a guard's
+             *     corner at 135°) reads only faintly: with 0.2 the scripted policy stopped closer to the lamp
+             *     and charged more (energy 0.71 against 0.63), but EBII stood still touching guards and
+             *     collided in 15 % of its steps against 4.5 % (docs/calibration.md §6).
              * @default 0.05
              */
             avoid_still_below: number;
             /**
              * Light Seen
+             * @description [DEFAULT D3] seek light wanders straight ahead when no sensor sees more light than this.
+             *     The spec's 0.05 lies inside Michel's ±5 % light noise (±25/450 = 0.056 in the dark), where
+             *     seek light would chase noise and spin on the spot; 0.1 is just above it.
              * @default 0.1
              */
             light_seen: number;
             /**
              * Seek Commit Light
+             * @description [DEFAULT D3] seek light steers around obstacles like avoid obstacles unless the brightest
+             *     light exceeds this; near a lamp it drives on regardless, which is how it bumps a source's
+             *     guard. (The spec's seek light ignores obstacles everywhere; the paper says only wall
+             *     following crashes, so here the paper wins.)
              * @default 0.15
              */
             seek_commit_light: number;
             /**
              * Light Turn Inner
+             * @description [DEFAULT D3] seek light's inner wheel speed when the brightest sensor is at ±45°/90°.
              * @default 4
              */
             light_turn_inner: number;
             /**
              * Wall Front
+             * @description [DEFAULT D3] wall following spins left when the front proximity exceeds this. The first
+             *     calibration's 0.85 let it drive into walls head-on; 0.6 (docs/calibration.md §7) keeps
+             *     Random's collisions within the property's 7.5 % with the wider search arc. It still
+             *     sometimes meets a wall at a diagonal no front sensor faces and stays there (the paper's
+             *     'crash', `tests/sim/test_physics.py`).
              * @default 0.6
              */
             wall_front: number;
             /**
              * Wall Lost
+             * @description [DEFAULT D3] below this right-side proximity the wall is lost: curve right to find one.
              * @default 0.1
              */
             wall_lost: number;
             /**
              * Wall Far
+             * @description [DEFAULT D3] below this the wall is far: veer right.
              * @default 0.3
              */
             wall_far: number;
             /**
              * Wall Near
+             * @description [DEFAULT D3] above this the wall is near: veer left.
              * @default 0.6
              */
             wall_near: number;
             /**
              * Wall Search Inner
+             * @description [DEFAULT D3] inner wheel speed while curving right to find a wall. The first
+             *     calibration's 5 drove a 150 mm circle that fits in the open arena and produces no events: an
+             *     absorbing state for event-triggered controllers (near-uniform no-learning spent 89 % of its
+             *     steps there). 7 drives a 283 mm circle, which meets a wall or a guard anywhere in the arena
+             *     (docs/calibration.md §7); 10 (straight) crashed into walls for good.
              * @default 7
              */
             wall_search_inner: number;
             /**
              * Wall Veer Inner
+             * @description [DEFAULT D3] inner wheel speed while veering toward or away from the wall. The first
+             *     calibration's 7 turned too gently to keep off the wall: wall following alone collided in 19 %
+             *     of its steps (5 % with 5), and Random in 12 % against the paper's 3.74 %
+             *     (docs/calibration.md §6); it still sometimes hits a wall head-on and stays (paper §5.2).
              * @default 5
              */
             wall_veer_inner: number;
@@ -544,11 +584,21 @@ export interface components {
          * @description Lower bounds of the value categories of one variable (Table 2; intervals high→low).
          */
         Categories: {
-            /** Optimal */
+            /**
+             * Optimal
+             * @description Values ≥ this are optimal.
+             */
             optimal: number;
-            /** Acceptable */
+            /**
+             * Acceptable
+             * @description Values in [acceptable, optimal) are acceptable.
+             */
             acceptable: number;
-            /** Deficient */
+            /**
+             * Deficient
+             * @description Values in [deficient, acceptable) are deficient; below is dangerous. Equal to
+             *     `acceptable` for variables without a deficient band (welfare, activity).
+             */
             deficient: number;
         };
         /**
@@ -637,52 +687,63 @@ export interface components {
         CognitiveSpec: {
             /**
              * Version
+             * @description Success criterion: 'I' the TD error of Eq. 5, 'II' a positive homeostatic transition.
              * @default II
              * @enum {string}
              */
             version: "I" | "II";
             /**
              * Learning
+             * @description False disables rule acquisition (only-emotional ≡ EBII).
              * @default true
              */
             learning: boolean;
             /**
              * Max Rules
+             * @description [PAPER §5.2] at most this many rules; the least recently used is deleted first.
              * @default 100
              */
             max_rules: number;
             /**
              * T Success
+             * @description [PAPER §5.2] T_success of Eq. 5 (version I).
              * @default 0.2
              */
             t_success: number;
             /**
              * T Expand
+             * @description [PAPER §5.2] T_expand of Eq. 6.
              * @default 2
              */
             t_expand: number;
             /**
              * T Shrink
+             * @description [PAPER §5.2] T_shrink of Eq. 7.
              * @default 1
              */
             t_shrink: number;
             /**
              * Rule Bonus
+             * @description [PAPER §4.2.1] added to the Q-value of each behaviour a matching rule suggests.
              * @default 1
              */
             rule_bonus: number;
             /**
              * Decay
+             * @description [PAPER §4.2.1] PM and NM lose this fraction of their value at every trigger step.
              * @default 0.001
              */
             decay: number;
             /**
              * Granules
+             * @description [PAPER §5.2] each input is split into intervals of 0.2 (5 granules on [0, 1]).
              * @default 5
              */
             granules: number;
             /**
              * Success Window
+             * @description Version II: 'trigger' looks at the trigger step only; 'interval' at any step since the
+             *     previous trigger ([DEFAULT D22] for LEC, whose fixed schedule misses the event steps).
              * @default trigger
              * @enum {string}
              */
@@ -875,16 +936,21 @@ export interface components {
         ControllerSpec: {
             /**
              * Name
+             * @description A label; presets set their own name.
              * @default custom
              */
             name: string;
             /**
              * Selector
+             * @description 'boltzmann' selects by Q-values (+ rule bonus); 'random' uniformly (Random, fn 6);
+             *     'scripted' follows `script` every step (a diagnostic, not a controller of the paper).
              * @default boltzmann
              * @enum {string}
              */
             selector: "boltzmann" | "random" | "scripted";
             /**
+             * @description The goal system: ALEC's homeostatic one (EBII) or EB's emotion model, and its
+             *     well-being coefficients.
              * @default {
              *       "model": "homeostatic",
              *       "variables": [
@@ -930,6 +996,7 @@ export interface components {
              */
             goal: components["schemas"]["GoalSpec"];
             /**
+             * @description When behaviour is re-selected: on goal-system events, or at a fixed interval.
              * @default {
              *       "mode": "events",
              *       "interval": 35,
@@ -940,6 +1007,7 @@ export interface components {
              */
             triggers: components["schemas"]["TriggerSpec"];
             /**
+             * @description The adaptive system; must be null when selector is 'random'.
              * @default {
              *       "hidden": 10,
              *       "activation": "sigmoid",
@@ -952,8 +1020,10 @@ export interface components {
              *     }
              */
             qnet: components["schemas"]["QNetSpec"] | null;
+            /** @description The cognitive system (ALEC); null for EB, EBII and Random. */
             cognitive?: components["schemas"]["CognitiveSpec"] | null;
             /**
+             * @description The behaviours the controller switches between (the same for every preset).
              * @default {
              *       "forward": 10,
              *       "spin": 10,
@@ -972,6 +1042,7 @@ export interface components {
              *     }
              */
             behaviours: components["schemas"]["BehaviourSpec"];
+            /** @description The scripted policy; required when selector is 'scripted', null otherwise. */
             script?: components["schemas"]["ScriptSpec"] | null;
         };
         /**
@@ -1077,13 +1148,16 @@ export interface components {
         };
         /**
          * EmotionSpec
-         * @description The reconstructed EB emotion model (spec §6.3; `agent/emotion.py`). Gadanho & Hallam (2001b)
+         * @description The reconstructed EB emotion model (spec §6.3; `agent/eb.py`). Gadanho & Hallam (2001b)
          *     were not retrievable: the structure (feelings → four emotions, hormone feedback on perception,
          *     φ = ± intensity of the dominant emotion, triggers on emotional change) follows spec §6.3 and
          *     the paper's §3.1 summary; every number below is [DEFAULT], not from the original.
          */
         EmotionSpec: {
             /**
+             * @description [DEFAULT] content at rest (0.5, cf. EBII's 0.6 when all is Target); eating is joy; hunger,
+             *     pain and restlessness spoil it; light and a releasing source please a little. Its hormone
+             *     dulls perceived hunger and pain.
              * @default {
              *       "bias": 0.5,
              *       "feelings": {
@@ -1108,6 +1182,9 @@ export interface components {
              */
             happiness: components["schemas"]["EmotionWeights"];
             /**
+             * @description [DEFAULT] hunger (and inactivity); overtakes resting happiness below energy 0.6 (Table 2's
+             *     acceptable bound). Light and a releasing source relieve it, so that a hungry robot notices
+             *     food coming (the role of EBII's energy predictions). Its hormone makes hunger felt more.
              * @default {
              *       "bias": -0.1,
              *       "feelings": {
@@ -1132,6 +1209,8 @@ export interface components {
              */
             sadness: components["schemas"]["EmotionWeights"];
             /**
+             * @description [DEFAULT] obstacles close by and pain; dominant after a bump. Its hormone makes pain and
+             *     obstacles felt more.
              * @default {
              *       "bias": -0.3,
              *       "feelings": {
@@ -1156,6 +1235,7 @@ export interface components {
              */
             fear: components["schemas"]["EmotionWeights"];
             /**
+             * @description [DEFAULT] frustrated movement: restlessness (and pain). Its hormone makes both felt more.
              * @default {
              *       "bias": -0.2,
              *       "feelings": {
@@ -1181,36 +1261,51 @@ export interface components {
             anger: components["schemas"]["EmotionWeights"];
             /**
              * Pain Decay
+             * @description [DEFAULT] pain is 1 on a step with BUMP and is multiplied by this on every other step.
              * @default 0.9
              */
             pain_decay: number;
             /**
              * Eating Scale
+             * @description [DEFAULT] eating = clip(net energy gained this step / this, 0, 1): saturated on a step
+             *     with the back to a releasing lamp (gain ≈ 0.015–0.025 with the world's G = 0.05, θ = 0.2),
+             *     partial when the rear sensors catch only a little of its light.
              * @default 0.005
              */
             eating_scale: number;
             /**
              * Restlessness Span
+             * @description [DEFAULT] restlessness = clip((1 − activity) / this, 0, 1): 1 once activity reaches 0.8,
+             *     its dangerous bound (Table 2).
              * @default 0.2
              */
             restlessness_span: number;
             /**
              * Hormone Decay
+             * @description [DEFAULT] H_e ← max(E_e, this · H_e): a hormone rises at once with its emotion and decays
+             *     slowly (half-life ≈ 14 steps).
              * @default 0.95
              */
             hormone_decay: number;
             /**
              * Intensity Tolerance
+             * @description [DEFAULT] a change of the dominant intensity must exceed this (footnote 3's test; its 0.02
+             *     would let the proximity sensors' noise, through fear, trigger every few steps near walls).
              * @default 0.05
              */
             intensity_tolerance: number;
             /**
              * Intensity Sd
+             * @description [DEFAULT; PAPER fn 3's ξ] and this many standard deviations of the intensities
+             *     recorded since the last trigger.
              * @default 2.5
              */
             intensity_sd: number;
             /**
              * Unhappy Timeout
+             * @description [DEFAULT, like D12] while an emotion other than happiness is dominant, re-select every this
+             *     many steps since the last trigger (0: never). Without it a robot stuck in a steady bad state
+             *     (pushing a wall) would never switch again: slow drifts never pass the footnote 3 test.
              * @default 50
              */
             unhappy_timeout: number;
@@ -1224,10 +1319,12 @@ export interface components {
         EmotionWeights: {
             /**
              * Bias
+             * @description Intensity with every feeling at 0 (happiness: the resting well-being).
              * @default 0
              */
             bias: number;
             /**
+             * @description How strongly each perceived feeling drives this emotion (negative: inhibits it).
              * @default {
              *       "hunger": 0,
              *       "pain": 0,
@@ -1240,6 +1337,7 @@ export interface components {
              */
             feelings: components["schemas"]["FeelingWeights"];
             /**
+             * @description How strongly this emotion's hormone biases the perception of each feeling.
              * @default {
              *       "hunger": 0,
              *       "pain": 0,
@@ -1547,40 +1645,54 @@ export interface components {
          * @description What `alec run` and `POST /api/experiments` take. Immutable once created.
          */
         ExperimentSpec: {
+            /** @description The controller configuration. */
             controller: components["schemas"]["ControllerSpec"];
+            /**
+             * @description The world configuration (the calibrated reproduction world, `sim.spec.DEFAULT_WORLD`,
+             *     by default).
+             */
             world?: components["schemas"]["WorldSpec"];
             /**
              * Trials
+             * @description [PAPER §5.3] independent trials, each a new robot at a random start pose.
              * @default 100
              */
             trials: number;
             /**
              * Steps
+             * @description [PAPER §5.3] steps per trial.
              * @default 3000000
              */
             steps: number;
             /**
              * Period
+             * @description [PAPER §5.3] steps per period (60 periods of 50,000 in the paper).
              * @default 50000
              */
             period: number;
             /**
              * Seed
+             * @description Root seed; trial i's streams derive from (seed, i) alone.
              * @default 0
              */
             seed: number;
             /**
              * Summary Steps
+             * @description [PAPER §5.3] tables summarise the last 500,000 steps of each trial (last 1/6 if shorter).
              * @default 500000
              */
             summary_steps: number;
             /**
              * End Moving Mm
+             * @description [DEFAULT] a trial whose last period has a mean 100-step bounding-box diagonal of at least
+             *     this ended 'moving' (Table 4's text cells, spec §11.2).
              * @default 10
              */
             end_moving_mm: number;
             /**
              * End Bumping Pct
+             * @description [DEFAULT] otherwise it ended 'bumping' (pushing against a wall) when at least this % of
+             *     its last period's steps had BUMP, else 'stationary'.
              * @default 50
              */
             end_bumping_pct: number;
@@ -1624,36 +1736,43 @@ export interface components {
         FeelingWeights: {
             /**
              * Hunger
+             * @description hunger = 1 − energy.
              * @default 0
              */
             hunger: number;
             /**
              * Pain
+             * @description pain = 1 on a step with BUMP, then decaying by `EmotionSpec.pain_decay` per step.
              * @default 0
              */
             pain: number;
             /**
              * Restlessness
+             * @description restlessness = (1 − activity) / `EmotionSpec.restlessness_span`, clipped to [0, 1].
              * @default 0
              */
             restlessness: number;
             /**
              * Eating
+             * @description eating = energy gained this step / `EmotionSpec.eating_scale`, clipped to [0, 1].
              * @default 0
              */
             eating: number;
             /**
              * Smell
+             * @description smell = light intensity I_l.
              * @default 0
              */
             smell: number;
             /**
              * Warmth
+             * @description warmth = energy availability I_a (a nearby source is releasing).
              * @default 0
              */
             warmth: number;
             /**
              * Proximity
+             * @description proximity = obstacle density I_o.
              * @default 0
              */
             proximity: number;
@@ -1696,12 +1815,14 @@ export interface components {
         GoalSpec: {
             /**
              * Model
+             * @description 'homeostatic' is EBII's goal system (paper §3.1); 'eb' the reconstructed EB emotion model.
              * @default homeostatic
              * @enum {string}
              */
             model: "homeostatic" | "eb";
             /**
              * Variables
+             * @description H of Eq. 1–4: the variables whose terms count in φ (Table 4 drops one at a time).
              * @default [
              *       "energy",
              *       "welfare",
@@ -1711,20 +1832,24 @@ export interface components {
             variables: ("energy" | "welfare" | "activity")[];
             /**
              * W Energy
+             * @description [PAPER §5.2] weight w_h of energy.
              * @default 1
              */
             w_energy: number;
             /**
              * W Welfare
+             * @description [PAPER §5.2] weight w_h of welfare.
              * @default 0.6
              */
             w_welfare: number;
             /**
              * W Activity
+             * @description [PAPER §5.2] weight w_h of activity.
              * @default 0.4
              */
             w_activity: number;
             /**
+             * @description [PAPER Table 2] energy: optimal [1, 0.9], acceptable (0.9, 0.6], deficient (0.6, 0.2].
              * @default {
              *       "optimal": 0.9,
              *       "acceptable": 0.6,
@@ -1733,6 +1858,7 @@ export interface components {
              */
             energy: components["schemas"]["Categories"];
             /**
+             * @description [PAPER Table 2] welfare: optimal [1, 0.9], acceptable (0.9, 0.7], no deficient band.
              * @default {
              *       "optimal": 0.9,
              *       "acceptable": 0.7,
@@ -1741,6 +1867,8 @@ export interface components {
              */
             welfare: components["schemas"]["Categories"];
             /**
+             * @description [PAPER Table 2] activity: optimal [1, 1]; acceptable read as (1.0, 0.8] (spec §5.2 closes
+             *     the table's (1.0, 0.9) gap), no deficient band.
              * @default {
              *       "optimal": 1,
              *       "acceptable": 0.8,
@@ -1750,85 +1878,111 @@ export interface components {
             activity: components["schemas"]["Categories"];
             /**
              * C S
+             * @description [PAPER Table 1] state coefficient c_s of Eq. 1.
              * @default 0.6
              */
             c_s: number;
             /**
              * C T To Target
+             * @description [PAPER Table 1] c_t(s_h) when s_h changed to Target.
              * @default 1
              */
             c_t_to_target: number;
             /**
              * C T To Danger
+             * @description [PAPER Table 1] c_t(s_h) when s_h changed to Danger.
              * @default -1
              */
             c_t_to_danger: number;
             /**
              * C T Target To Recovery
+             * @description [PAPER Table 1] c_t(s_h) for Target → Recovery.
              * @default -0.4
              */
             c_t_target_to_recovery: number;
             /**
              * C T Danger To Recovery
+             * @description [PAPER Table 1] c_t(s_h) for Danger → Recovery.
              * @default 0.4
              */
             c_t_danger_to_recovery: number;
             /**
              * C P
+             * @description [PAPER Table 1] prediction coefficient c_p of Eq. 1.
              * @default 0.2
              */
             c_p: number;
             /**
              * Welfare Bump Drop
+             * @description [DEFAULT D10] welfare lost on a step with BUMP (one bump from 1.0 lands in Danger).
              * @default 0.35
              */
             welfare_bump_drop: number;
             /**
              * Welfare Recovery
+             * @description [DEFAULT D10] welfare regained on a collision-free step.
              * @default 0.01
              */
             welfare_recovery: number;
             /**
              * Activity Move Mm
+             * @description [DEFAULT D11] a step whose displacement reaches this counts as moving.
              * @default 1
              */
             activity_move_mm: number;
             /**
              * Activity Gain
+             * @description [DEFAULT D11] activity gained on a moving step.
              * @default 0.01
              */
             activity_gain: number;
             /**
              * Activity Loss
+             * @description [DEFAULT D11] activity lost on a still step ([PAPER] 'slowly decreases').
              * @default 0.002
              */
             activity_loss: number;
             /**
              * Significance Tolerance
+             * @description [PAPER fn 3] a change must exceed this absolute tolerance.
              * @default 0.02
              */
             significance_tolerance: number;
             /**
              * Significance Sd
+             * @description [PAPER fn 3] and this many standard deviations of the values since the last trigger.
              * @default 2.5
              */
             significance_sd: number;
             /**
              * Light Min History
+             * @description [DEFAULT D13] footnote 3's test of the light intensity needs at least this many values
+             *     recorded since the last trigger: a *statistical* difference needs a sample to estimate the
+             *     spread from. With 1 (the first calibration) the value right after a trigger is tested
+             *     against a single value with no spread, so near a lamp Michel's ±5 % light noise alone
+             *     passes, and light predictions re-trigger every 3–4 steps (an EBII robot pinned against a
+             *     guard re-selected 25,624 times in 105,000 steps, its φ alternating −0.54/−0.62, which held
+             *     the pinned behaviour's Q at its fixed point). 10 (docs/calibration.md §7): no-learning
+             *     0.22 ± 0.07 energy against 0.16 with 5 and 0.004 with 1 (12 × 150,000 steps).
              * @default 10
              */
             light_min_history: number;
             /**
              * Light Prediction Min
+             * @description [PAPER §5.2] a light prediction needs light intensity above this.
              * @default 0.4
              */
             light_prediction_min: number;
             /**
              * No Progress Interval
+             * @description [DEFAULT D12] while activity < 1, a negative activity prediction (r_p = −1) is emitted
+             *     when this many steps have passed since the last trigger ([PAPER] 'regular intervals').
              * @default 50
              */
             no_progress_interval: number;
             /**
+             * @description The EB emotion model; used only when `model` is 'eb' (the value dynamics above, spec
+             *     §5.4, stay in force for the Q-net inputs).
              * @default {
              *       "happiness": {
              *         "bias": 0.5,
@@ -2544,42 +2698,74 @@ export interface components {
         QNetSpec: {
             /**
              * Hidden
+             * @description [DEFAULT D14] hidden units of each 6 → hidden → 1 network.
              * @default 10
              */
             hidden: number;
             /**
              * Activation
+             * @description [DEFAULT D14] hidden-unit activation; the output is linear.
              * @default sigmoid
              * @enum {string}
              */
             activation: "sigmoid" | "tanh";
             /**
              * Init Scale
+             * @description [DEFAULT D14] weights start U(−init_scale, init_scale), biases 0. 0.01 (docs/calibration.md
+             *     §7; the first calibration's 0.1): frozen nets then choose almost uniformly, as the paper's
+             *     no-learning (tight CI, low collisions) suggests its did; with 0.1 they are near-fixed
+             *     policies that pin themselves against walls (collisions 14–22 %). On EBII, 8 × 1,500,000
+             *     steps, 0.01 lost fewer trials to a pinned collapse than 0.1 (1 of 8 against 3).
              * @default 0.01
              */
             init_scale: number;
             /**
              * Learning Rate
+             * @description [DEFAULT D14] η of online SGD on the squared TD error (no momentum, no replay).
+             *     Calibrated on EBII (docs/calibration.md §4, 10 trials × 2,000,000 steps, last sixth): the
+             *     spec's 0.1 held energy 0.07, 0.03 held 0.10 (0.15 with T = 0.05), 0.01 learned too slowly
+             *     (0.05), 0.05 lost some trials (0.12 ± 0.04).
              * @default 0.03
              */
             learning_rate: number;
             /**
              * Gamma
+             * @description [DEFAULT D15] discount factor γ, per trigger (per decision, not per step). Calibrated on
+             *     EBII (docs/calibration.md §7, 8 × 1,500,000 steps): with the spec's 0.9 EBII learned the
+             *     task (energy 0.6) and then lost trials to a trap after 0.8–1.5 M steps: pinned against a
+             *     wall, the running behaviour's Q sits at its fixed point φ/(1 − γ) ≈ −6 while the others'
+             *     extrapolated values there are lower, so it is chosen again at every trigger; with 0.7
+             *     no trial collapsed in those 1.5 M steps (energy 0.65, reinforcement +0.14 over the last
+             *     period), but at T = 0.05 they still did by 3 M steps: `temperature` finishes the job.
              * @default 0.7
              */
             gamma: number;
             /**
              * Temperature
+             * @description [DEFAULT D15] Boltzmann–Gibbs temperature T. Calibrated on EBII with γ = 0.7
+             *     (docs/calibration.md §7, 8 × 3,000,000 steps): 0.05 and 0.1 ended in the pinned trap of
+             *     `gamma`, 0.2 held 0.55–0.66 energy and then lost a trial to it, 0.3 learned more slowly but
+             *     no trial was trapped (20 × 3,000,000: energy 0.475 ± 0.015), 0.5 stayed too random (0.35).
+             *     (The first calibration's 0.05 was chosen with γ = 0.9 in gadanho2003.)
              * @default 0.3
              */
             temperature: number;
             /**
              * Learning
+             * @description False freezes the networks at their initial weights (only-cognitive, no-learning).
              * @default true
              */
             learning: boolean;
             /**
              * Reward
+             * @description The reward of an RL step. 'trigger': φ at the trigger step that ends the behaviour
+             *     (spec §6.2, D16). 'interval_mean': the mean φ over the steps the behaviour ran, this trigger
+             *     step included. The paper has the goal system determine 'the reinforcement due at each step'
+             *     (§3.1) and the adaptive system 'evaluate the current behavior' at trigger steps (§3.1): a
+             *     behaviour is judged by what it earned while it ran. With 'trigger' the energy gained between
+             *     triggers reaches the Q-nets only through state changes and predictions. (Measured on
+             *     EBII, 8 trials × 400,000 steps: 'interval_mean' learned less — energy 0.01 against 0.06 —
+             *     because averaging dilutes the event terms; `docs/calibration.md`.)
              * @default trigger
              * @enum {string}
              */
@@ -2718,39 +2904,54 @@ export interface components {
         ScriptSpec: {
             /**
              * Seek
+             * @description [DEFAULT] when it is hungry: 'below' while energy is below `seek_below`; 'until_target'
+             *     from the moment energy leaves its Target state (below 0.6, Table 2) until it is back
+             *     (0.9), the goal system's own hysteresis, so that one visit fills the battery.
              * @default below
              * @enum {string}
              */
             seek: "below" | "until_target";
             /**
              * Seek Below
+             * @description [DEFAULT] with `seek` 'below': seek light while energy is below this.
              * @default 0.7
              */
             seek_below: number;
             /**
              * Search
+             * @description [DEFAULT] what it does with low energy when no light is seen (I_l ≤ `dark_below`):
+             *     seek light wanders straight ahead; wall following tours the arena.
              * @default seek_light
              * @enum {string}
              */
             search: "avoid_obstacles" | "seek_light" | "wall_following";
             /**
              * Dark Below
+             * @description [DEFAULT] light intensity I_l at or below which no source is in sight.
              * @default 0.1
              */
             dark_below: number;
             /**
              * Otherwise
+             * @description [DEFAULT] what it does with enough energy: avoid obstacles stands still in the open, which
+             *     spends the least energy and wastes no release (wall following bumps sources it does not need:
+             *     energy 0.62 against 0.74, docs/calibration.md §6).
              * @default avoid_obstacles
              * @enum {string}
              */
             otherwise: "avoid_obstacles" | "seek_light" | "wall_following";
             /**
              * Unstick Welfare
+             * @description [DEFAULT] below this welfare (three or more bumps in a row) the robot is pinned: seek
+             *     light held against a wall by Michel's no-slide rule never frees itself, and avoid
+             *     obstacles stands still when the contact is where no sensor looks (a guard's corner).
              * @default 0.1
              */
             unstick_welfare: number;
             /**
              * Unstick Period
+             * @description [DEFAULT] while pinned it alternates avoid obstacles and wall following in blocks of this
+             *     many steps (each frees the robot from where the other is stuck).
              * @default 25
              */
             unstick_period: number;
@@ -2982,27 +3183,32 @@ export interface components {
         TriggerSpec: {
             /**
              * Mode
+             * @description 'events': EBII's asynchronous triggers; 'interval': a fixed schedule (Random, LEC).
              * @default events
              * @enum {string}
              */
             mode: "events" | "interval";
             /**
              * Interval
+             * @description [PAPER fn 6] steps between selections in 'interval' mode (Random; LEC [DEFAULT D22]).
              * @default 35
              */
             interval: number;
             /**
              * On State Change
+             * @description A homeostatic state change of any variable triggers.
              * @default true
              */
             on_state_change: boolean;
             /**
              * On Energy Prediction
+             * @description A significant change of energy availability or light intensity (Eq. 10) triggers.
              * @default true
              */
             on_energy_prediction: boolean;
             /**
              * On Activity Prediction
+             * @description The activity no-progress prediction triggers.
              * @default true
              */
             on_activity_prediction: boolean;
