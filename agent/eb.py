@@ -72,21 +72,16 @@ from agent.events import (
 from agent.homeostasis import (
     ACTIVITY,
     ENERGY,
-    F_ACCEPTABLE,
-    F_DEFICIENT,
-    F_OPTIMAL,
     INITIAL_VALUE,
     N_VARIABLES,
     GoalOut,
     GoalParams,
     GoalState,
+    advance_state,
     advance_values,
-    category,
     goal_params,
-    next_state,
     set_trial_rows,
     significant,
-    transition_kind,
     trial_rows,
 )
 from agent.spec import EMOTIONS, FEELINGS, GoalSpec, TriggerSpec
@@ -272,13 +267,7 @@ def _emotion_kernel(
         advance_values(hf, t, i, energy[i], bump[i], disp_mm[i], value)
         events = 0
         for h in range(N_VARIABLES):
-            s_old = state[i, h]
-            cat = category(
-                value[i, h], hf[F_OPTIMAL + h], hf[F_ACCEPTABLE + h], hf[F_DEFICIENT + h]
-            )
-            s_new = next_state(s_old, cat)
-            state[i, h] = s_new
-            kind = transition_kind(s_old, s_new)
+            kind = advance_state(hf, value, state, i, h)[2]
             if kind >= 0:
                 events |= 1 << (4 * h + kind)
 

@@ -68,14 +68,12 @@ from agent.homeostasis import (
     AVAILABILITY,
     DANGER,
     ENERGY,
-    F_ACCEPTABLE,
     F_C_P,
     F_C_S,
     F_C_T_DANGER_TO_RECOVERY,
     F_C_T_TARGET_TO_RECOVERY,
     F_C_T_TO_DANGER,
     F_C_T_TO_TARGET,
-    F_DEFICIENT,
     F_LIGHT_PREDICTION_MIN,
     F_OPTIMAL,
     F_SIG_SD,
@@ -98,12 +96,10 @@ from agent.homeostasis import (
     GoalOut,
     GoalParams,
     GoalState,
+    advance_state,
     advance_values,
-    category,
-    next_state,
     prediction,
     significant,
-    transition_kind,
 )
 
 
@@ -154,11 +150,7 @@ def _goal_kernel(
         for h in range(N_VARIABLES):
             v = value[i, h]
             opt = f[F_OPTIMAL + h]
-            cat = category(v, opt, f[F_ACCEPTABLE + h], f[F_DEFICIENT + h])
-            s_old = state[i, h]
-            s_new = next_state(s_old, cat)
-            state[i, h] = s_new
-            kind = transition_kind(s_old, s_new)
+            s_old, s_new, kind = advance_state(f, value, state, i, h)
             ct = 0.0  # [PAPER Table 1] state of h did not change
             if kind >= 0:
                 changed = True

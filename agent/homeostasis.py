@@ -288,6 +288,20 @@ def transition_kind(s_old: int, s_new: int) -> int:
 
 
 @njit(cache=True, inline="always")
+def advance_state(
+    f: NDArray[np.float64], value: NDArray[np.float64], state: NDArray[np.int64], i: int, h: int
+) -> tuple[int, int, int]:
+    """Step 2 for variable h of trial i: its value's category (Table 2) moves its state
+    (spec §5.3 hysteresis), written to `state[i, h]`. Returns (old state, new state, the
+    transition kind or −1). `f` is `GoalParams.f`. Shared by both goal-system kernels."""
+    s_old = state[i, h]
+    cat = category(value[i, h], f[F_OPTIMAL + h], f[F_ACCEPTABLE + h], f[F_DEFICIENT + h])
+    s_new = next_state(s_old, cat)
+    state[i, h] = s_new
+    return s_old, s_new, transition_kind(s_old, s_new)
+
+
+@njit(cache=True, inline="always")
 def significant(x: float, s: float, s2: float, n: int, tol: float, xi: float) -> int:
     """[PAPER fn 3] +1 / −1 if x differs significantly up / down from the n recorded values with
     sum s and sum of squares s2, else 0: |x − mean| > tol and > ξ · population std."""
