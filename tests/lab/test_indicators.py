@@ -18,6 +18,7 @@ from lab.indicators import (
     indicator_ranges,
 )
 from lab.report import INDICATOR_AXES, TABLE_HEADINGS
+from lab.results import ResultsPeriod
 
 
 def test_the_kernel_writes_the_stored_indicators_in_their_order() -> None:
@@ -25,6 +26,14 @@ def test_the_kernel_writes_the_stored_indicators_in_their_order() -> None:
     one = np.ones(1)
     accumulators.record_step(acc, one * 0.5, one * 0.25, np.zeros(1, bool), one, one, True)
     assert tuple(accumulators.period_values(acc, 0, 200.0)) == STORED_INDICATORS
+
+
+def test_a_results_period_holds_the_stored_indicators_in_their_order() -> None:
+    """`lab.results.ResultsPeriod` (the results file's period) has a field per stored indicator,
+    in the worker's order, after its number; the optional ones may be absent."""
+    assert tuple(ResultsPeriod.model_fields) == ("period", *STORED_INDICATORS)
+    for name, f in ResultsPeriod.model_fields.items():
+        assert f.is_required() == (name == "period" or name in REQUIRED_INDICATORS), name
 
 
 def test_the_papers_indicators_and_what_every_file_has() -> None:
