@@ -13,7 +13,7 @@ COPY pyproject.toml uv.lock README.md ./
 RUN uv venv /app/.venv \
     && uv export --frozen --no-dev --no-hashes --no-emit-project \
        | sed -E 's#^file:///opt/wheels/torch-([0-9.]+)\+cpu.*#torch==\1+cpu#' > /tmp/requirements.txt \
-    && VIRTUAL_ENV=/app/.venv uv pip install --no-cache -r /tmp/requirements.txt \
+    && VIRTUAL_ENV=/app/.venv uv pip install --no-cache --compile-bytecode -r /tmp/requirements.txt \
        --extra-index-url https://download.pytorch.org/whl/cpu --index-strategy unsafe-best-match
 COPY sim sim
 COPY agent agent

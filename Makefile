@@ -9,10 +9,13 @@ export UV_LINK_MODE := copy
 
 setup: setup-python setup-frontend
 
-# uv from PyPI, then the locked environment (torch is the CPU wheel on this machine's disk).
+# uv from PyPI, then the locked environment (torch is the CPU wheel on this machine's disk),
+# compiled to bytecode: with PYTHONDONTWRITEBYTECODE=1 (set here and in the Dockerfile) Python
+# would otherwise recompile torch, numba and scipy from source at every start (seconds each;
+# once compiled, a later sync takes ~3 s).
 setup-python:
 	@command -v uv >/dev/null 2>&1 || python3 -m pip install --quiet "uv==$(UV_VERSION)"
-	uv sync --frozen --quiet
+	uv sync --frozen --quiet --compile-bytecode
 
 # The dashboard: Node packages from package-lock.json (again whenever the lock is newer than the
 # installed tree) and the built assets FastAPI serves at /.
@@ -51,6 +54,7 @@ bench: setup
 	.venv/bin/alec bench --controller alec-ii
 	$(PY) -m lab.bench_stats
 	@if [ -f scripts/bench_api.py ]; then $(PY) scripts/bench_api.py; fi
+	$(PY) scripts/bench_startup.py
 
 # The paper's Tables 3-5 and Figures 6-11 in the frozen reproduction world (gadanho2003v2, issue 20;
 # the first reproduction, in gadanho2003, stays committed as results/gadanho2003-20x3000000).

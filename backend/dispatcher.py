@@ -27,7 +27,7 @@ from collections import deque
 from collections.abc import Callable
 from concurrent.futures import Future
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from pydantic import ValidationError
 
@@ -39,7 +39,9 @@ from backend.settings import Settings
 from backend.store import TERMINAL, ExperimentRecord, PeriodRow, Progress, Store
 from backend.versions import code_version
 from lab.spec import ExperimentSpec
-from lab.verify import Mismatch, compare_period
+
+if TYPE_CHECKING:  # lab.verify imports the runner (numba, torch): only a re-simulation needs it
+    from lab.verify import Mismatch
 
 log = logging.getLogger("alec.dispatcher")
 
@@ -639,6 +641,8 @@ class Dispatcher:
             self._resims.pop(key, None)
             return
         assert isinstance(msg, JobEvent)
+        from lab.verify import compare_period
+
         ev = msg.event
         for r in ev.records:
             if resim.mismatch is None:

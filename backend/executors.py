@@ -78,8 +78,10 @@ class _LocalState:
 class LocalExecutor:
     """A pool of worker processes on this machine."""
 
-    def __init__(self, workers: int, *, eager: bool = True) -> None:
+    def __init__(self, workers: int, *, eager: bool = True, niceness: int | None = None) -> None:
+        """`niceness`: of the worker processes (default `backend.worker.WORKER_NICENESS`)."""
         self.workers = workers
+        self._niceness = niceness
         self._ctx = mp.get_context("spawn")
         self._state = _LocalState(slots=[_Slot() for _ in range(workers)])
         self._sink: Sink = lambda _msg: None
@@ -166,8 +168,9 @@ class LocalExecutor:
 
         jobs_r, jobs_w = self._ctx.Pipe(duplex=False)
         events_r, events_w = self._ctx.Pipe(duplex=False)
+        niceness = worker.WORKER_NICENESS if self._niceness is None else self._niceness
         proc = self._ctx.Process(
-            target=worker.main, args=(jobs_r, events_w, os.getpid()), daemon=True
+            target=worker.main, args=(jobs_r, events_w, os.getpid(), niceness), daemon=True
         )
         proc.start()
         jobs_r.close()

@@ -5,6 +5,7 @@ verdict comes from lab/."""
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -39,9 +40,8 @@ from lab.report import (
     our_cell,
     table_rows,
 )
-from lab.reproduce import REPRODUCTION_WORLD, paper_controllers
-from lab.results import end_state
 from lab.stats import format_p
+from sim.spec import DEFAULT_WORLD
 
 NOTES = Path(__file__).resolve().parent.parent / "docs" / "reproduction-notes.md"
 """The hand-written reproduction notes (`make reproduce` appends them to the report)."""
@@ -52,11 +52,20 @@ def world_of(rec: ExperimentRecord) -> str:
     return str(world.get("name", "default")) if isinstance(world, dict) else "default"
 
 
-PAPER_PRESETS = frozenset(paper_controllers())
-"""The presets of the paper's tables (diagnostic probes and custom runs do not count)."""
-PAPER_WORLDS = (REPRODUCTION_WORLD, "gadanho2003")
+@functools.cache
+def paper_presets() -> tuple[str, ...]:
+    """The presets of the paper's tables in the paper's order (diagnostic probes and custom
+    runs do not count). Imported here, not at the top: lab.reproduce imports the runner (numba,
+    torch), which the server does not need to start."""
+    from lab.reproduce import paper_controllers
+
+    return tuple(paper_controllers())
+
+
+PAPER_WORLDS = (DEFAULT_WORLD, "gadanho2003")
 """Where the page's default looks, newest calibration first: until a reproduction in the
-current world is imported, the page shows the first one (results/gadanho2003-20x3000000)."""
+current world is imported, the page shows the first one (results/gadanho2003-20x3000000).
+The current world is `lab.reproduce.REPRODUCTION_WORLD`, the default world."""
 
 
 def default_experiments(store: Store) -> list[ExperimentRecord]:
@@ -69,15 +78,17 @@ def default_experiments(store: Store) -> list[ExperimentRecord]:
     for world in PAPER_WORLDS:
         newest: dict[str, ExperimentRecord] = {}
         for rec in done:
-            if rec.preset and world_of(rec) == world and rec.preset in PAPER_PRESETS:
+            if rec.preset and world_of(rec) == world and rec.preset in paper_presets():
                 newest[rec.preset] = rec
         if len(newest) > len(best):
             best = newest
-    return [best[p] for p in paper_controllers() if p in best]
+    return [best[p] for p in paper_presets() if p in best]
 
 
 def results_of(store: Store, rec: ExperimentRecord) -> Results:
     """One experiment's complete trials as `lab.report.Results`, with its end states."""
+    from lab.results import end_state  # lazily, as paper_presets
+
     spec = rec.layout()
     m = analysis.matrices(store.period_results_raw(rec.id), spec.trials, spec.n_periods)
     complete = np.isfinite(np.stack([m.values[k] for k in m.indicators])).all(axis=(0, 2))
@@ -259,7 +270,7 @@ def paper_page(
     ]
     tables, gaps = _tables(runs, labels, ids)
     return PaperPublic(
-        world=world_of(pairs[0][0]) if pairs else REPRODUCTION_WORLD,
+        world=world_of(pairs[0][0]) if pairs else PAPER_WORLDS[0],
         chosen="default" if chosen == "default" else "ids",
         experiments=[
             PaperExperiment(

@@ -6,6 +6,8 @@ callbacks they are given; problems raise (`StartupImportError`, `ValueError`).
 
 from __future__ import annotations
 
+import threading
+import time
 from collections.abc import Callable
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Final
@@ -89,7 +91,9 @@ def run_server(
     warn: Echo,
 ) -> None:
     """Serve the API with uvicorn until it stops; the app's lifespan starts dispatcher and
-    executor. Raises StartupImportError (after stopping everything) for a bad `imports` file."""
+    executor. The `imports` are stored in the background once the server answers (the
+    experiments list shows each as it arrives); a bad file stops the server, and this raises
+    StartupImportError naming it (the files before it stay imported)."""
     import uvicorn
 
     from backend.main import FRONTEND, create_app
@@ -102,8 +106,7 @@ def run_server(
     try:
         live = _start_live(settings, warn)
         if demo:
-            queue_demo(services, echo)
-        import_results(services, imports or [], echo)  # after: the demo only goes into an empty db
+            queue_demo(services, echo)  # before the imports: the demo only goes into an empty db
         base = f"http://{settings.host}:{settings.port}"
         if FRONTEND.is_dir():  # the built dashboard, mounted at /
             echo(f"dashboard       {base}/")
@@ -116,11 +119,41 @@ def run_server(
             f"executor {settings.executor} × {settings.workers}"
         )
         app = create_app(settings, services=services)
-        uvicorn.run(app, host=settings.host, port=settings.port, log_level="info")
+        server = uvicorn.Server(
+            uvicorn.Config(app, host=settings.host, port=settings.port, log_level="info")
+        )
+        failed: list[StartupImportError] = []
+        if imports:
+            threading.Thread(
+                target=_import_when_up,
+                args=(server, services, imports, echo, failed),
+                name="alec-import",
+                daemon=True,
+            ).start()
+        server.run()
+        if failed:
+            raise failed[0]
     finally:
         if live is not None:
             live.stop()
         services.stop()
+
+
+def _import_when_up(
+    server: Any, services: Services, files: list[Path], echo: Echo, failed: list[Any]
+) -> None:
+    """`import_results` once uvicorn serves (`server.started`); a bad file is put in `failed`
+    and stops the server."""
+    while not server.started:
+        if server.should_exit:
+            return
+        time.sleep(0.05)
+    try:
+        import_results(services, files, echo)
+    except Exception as exc:
+        bad = exc if isinstance(exc, StartupImportError) else StartupImportError(f"--import: {exc}")
+        failed.append(bad)
+        server.should_exit = True
 
 
 def _start_live(settings: Settings, warn: Echo) -> Any:

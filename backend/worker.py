@@ -8,6 +8,7 @@ It exits by itself when its parent (the server) disappears.
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import os
 import threading
@@ -43,6 +44,19 @@ def single_thread() -> None:
         torch.set_num_threads(1)
     except Exception:  # torch is optional for some controllers
         pass
+
+
+WORKER_NICENESS = 10
+"""Local workers run below the server's priority: on a machine whose cores they fill, the API
+(reads, the dispatcher's writes) and the live view still get the CPU when they need it, and a
+starting server answers before its workers have imported the science stack. It changes no
+result, only who waits."""
+
+
+def lower_priority(niceness: int) -> None:
+    if niceness > 0:
+        with contextlib.suppress(OSError):
+            os.nice(niceness)
 
 
 def _watch_parent(parent_pid: int) -> None:
@@ -83,9 +97,12 @@ def _send(events: Connection, msg: FromWorker) -> None:
     events.send(msg)
 
 
-def main(jobs: Connection, events: Connection, parent_pid: int) -> None:
+def main(
+    jobs: Connection, events: Connection, parent_pid: int, niceness: int = WORKER_NICENESS
+) -> None:
     """Worker loop: a JobSpec -> a JobEvent per period, then JobFinished or JobFailed (with
     the traceback); StopWorker (or the pipe's end) exits (`backend.protocol`)."""
+    lower_priority(niceness)
     single_thread()
     threading.Thread(target=_watch_parent, args=(parent_pid,), daemon=True).start()
     import lab.runner  # pay the import (torch, numba) before the first job

@@ -20,7 +20,6 @@ import typer
 from rich.console import Console
 from rich.table import Table
 
-from agent.presets import PRESETS, get_preset
 from cli import import_, live, reproduce, run, serve, stats, verify
 from cli.errors import fail
 
@@ -39,6 +38,8 @@ def presets(
 ) -> None:
     """List the controller presets with the paper table and row each reproduces (diagnostic
     presets probe the world and are not controllers of the paper)."""
+    from agent.presets import PRESETS
+
     if json_out:
         rows = [
             {
@@ -67,6 +68,7 @@ def bench(
     seconds: Annotated[float, typer.Option(help="Time budget per measurement.")] = 6.0,
 ) -> None:
     """Trial-steps per second on one core: batched at N = 1 and N = 100, and the naive reference."""
+    from agent.presets import get_preset
     from lab.bench import run_bench
 
     try:

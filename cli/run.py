@@ -3,11 +3,11 @@
 from __future__ import annotations
 
 import json
+import statistics
 import sys
 from pathlib import Path
 from typing import TYPE_CHECKING, Annotated, Any
 
-import numpy as np
 import typer
 from pydantic import ValidationError
 from rich.console import Console
@@ -190,7 +190,7 @@ def print_results(doc: dict[str, Any]) -> None:
     for n in names:
         table.add_column(n, justify="right")
     for p in range(len(trials[0]["periods"])):
-        row = [np.mean([t["periods"][p][n] for t in trials]) for n in names]
+        row = [statistics.fmean(t["periods"][p][n] for t in trials) for n in names]
         table.add_row(str(p), *(f"{v:.3f}" for v in row))
     out.print(table)
     summ = Table(title=f"summary over the last {doc['summary_periods']} period(s) (mean ± 95 % CI)")

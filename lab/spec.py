@@ -4,7 +4,6 @@ from __future__ import annotations
 
 from typing import Annotated, Any, Self
 
-import numpy as np
 from pydantic import BaseModel, Field, model_validator
 
 from agent.spec import ControllerSpec
@@ -68,5 +67,7 @@ class ExperimentSpec(BaseModel):
 
 def trial_seed(root: int, index: int) -> int:
     """The seed of trial `index`: depends on (root, index) only, never on batching."""
+    import numpy as np  # here: `alec --help` and `alec presets` start without numpy
+
     ss = np.random.SeedSequence(entropy=root, spawn_key=(index,))
     return int(ss.generate_state(1, dtype=np.uint64)[0] >> np.uint64(1))

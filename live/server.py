@@ -23,12 +23,15 @@ import sys
 import threading
 import time
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 from urllib.parse import parse_qsl, urlsplit
 
 import viser
 
-from live.session import ClientSession, Selection
 from live.source import CheckpointSource, HttpSource
+
+if TYPE_CHECKING:
+    from live.session import ClientSession
 
 log = logging.getLogger(__name__)
 
@@ -89,6 +92,9 @@ class LiveServer:
         self._lock = threading.Lock()
         self.server.on_client_connect(self._connect)
         self.server.on_client_disconnect(self._disconnect)
+        # The page is served from now on; the replay machinery (the runner: torch, numba) is
+        # imported meanwhile, so that neither the listening nor the first viewer waits for it.
+        threading.Thread(target=_import_sessions, name="alec-live-import", daemon=True).start()
 
     @property
     def url(self) -> str:
@@ -104,6 +110,8 @@ class LiveServer:
         return dict(parse_qsl(urlsplit(path).query))
 
     def _connect(self, client: viser.ClientHandle) -> None:
+        from live.session import ClientSession, Selection
+
         selection = Selection.from_query(self._handshake_query(client.client_id))
         session = ClientSession(client, self.source, selection)
         with self._lock:
@@ -121,6 +129,10 @@ class LiveServer:
         for s in sessions:
             s.close()
         self.server.stop()
+
+
+def _import_sessions() -> None:
+    import live.session  # noqa: F401
 
 
 @dataclass

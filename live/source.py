@@ -16,8 +16,6 @@ from typing import Any, Protocol
 
 import httpx
 
-from lab.bundle import BundleError, load_bundle
-from lab.runner import checkpoint_period
 from lab.spec import ExperimentSpec
 
 
@@ -219,6 +217,9 @@ class MemorySource:
 
 def bundle_source(path: Path) -> MemorySource:
     """A source over a bundle written by `alec run --save-checkpoint FILE` (`lab.bundle`)."""
+    from lab.bundle import BundleError, load_bundle  # the runner: numba, torch (see live.server)
+    from lab.runner import checkpoint_period
+
     try:
         bundle = load_bundle(path)
     except (OSError, BundleError) as e:

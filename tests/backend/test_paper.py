@@ -10,9 +10,10 @@ from typing import Any
 
 import pytest
 
+from backend.paper import PAPER_WORLDS, paper_presets
 from lab.paper import TABLE_3
 from lab.report import differs, load_results, our_cell, read_document
-from lab.reproduce import REPRODUCTION_WORLD
+from lab.reproduce import REPRODUCTION_WORLD, paper_controllers
 from tests.backend.helpers import Api
 
 RESULTS = Path(__file__).resolve().parents[2] / "results" / "gadanho2003-20x3000000"
@@ -41,7 +42,8 @@ def test_paper_page_is_alec_reports_content(paused_api: Api, imported: dict[str,
     assert r.status_code == 200, r.text
     page = r.json()
     # Nothing is imported in the current reproduction world, so the default shows the first one.
-    assert REPRODUCTION_WORLD == "gadanho2003v2"
+    assert REPRODUCTION_WORLD == "gadanho2003v2" == PAPER_WORLDS[0]
+    assert paper_presets() == tuple(paper_controllers())
     assert page["world"] == "gadanho2003" and page["chosen"] == "default"
     assert [e["preset"] for e in page["experiments"]] == list(SUBSET)
     assert [t["number"] for t in page["tables"]] == [3, 4, 5]

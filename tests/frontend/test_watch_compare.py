@@ -9,6 +9,9 @@ tests/frontend/watch_compare.mjs; screenshots go to artifacts/screenshots/issue1
 
 from __future__ import annotations
 
+import json
+import time
+import urllib.request
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
@@ -28,7 +31,17 @@ def reproduction_server(tmp_path: Path) -> Iterator[Server]:
     """`alec serve --import` of the committed reproduction, with a submit token."""
     if not RESULTS.is_dir():
         pytest.skip(f"no committed reproduction at {RESULTS}")
-    yield from serve(tmp_path, "--import", str(RESULTS), startup_s=180)
+    for server in serve(tmp_path, "--import", str(RESULTS), startup_s=180):
+        # `alec serve` answers first and imports in the background: wait for all of them.
+        expected = len(list(RESULTS.glob("*.json.gz")))
+        deadline = time.monotonic() + 180
+        while True:
+            with urllib.request.urlopen(f"{server.url}/api/experiments?limit=1") as r:
+                if json.load(r)["count"] >= expected:
+                    break
+            assert time.monotonic() < deadline, f"the imports did not arrive:\n{server.output()}"
+            time.sleep(0.25)
+        yield server
 
 
 def test_watch_and_compare(browser_tools: Any, reproduction_server: Server) -> None:
