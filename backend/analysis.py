@@ -5,8 +5,7 @@ whose later periods not every trial has reached yet)."""
 
 from __future__ import annotations
 
-import json
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -26,8 +25,10 @@ class Matrices:
     present: np.ndarray  # trials × periods, bool
 
 
-def matrices(rows: Sequence[tuple[int, int, str]], trials: int, periods: int) -> Matrices:
-    """Build the arrays from the store's raw (trial, period, values-JSON) rows."""
+def matrices(
+    rows: Sequence[tuple[int, int, Mapping[str, float]]], trials: int, periods: int
+) -> Matrices:
+    """Build the arrays from the store's raw (trial, period, indicators) rows."""
     present = np.zeros((trials, periods), dtype=bool)
     if not rows:
         return Matrices(
@@ -35,7 +36,7 @@ def matrices(rows: Sequence[tuple[int, int, str]], trials: int, periods: int) ->
         )
     ti = np.fromiter((r[0] for r in rows), dtype=np.int64, count=len(rows))
     pi = np.fromiter((r[1] for r in rows), dtype=np.int64, count=len(rows))
-    dicts: list[dict[str, Any]] = json.loads("[" + ",".join(r[2] for r in rows) + "]")
+    dicts = [r[2] for r in rows]
     keys = set().union(*(d.keys() for d in dicts[:: max(1, len(dicts) // 64)]), dicts[-1].keys())
     names = tuple(k for k in INDICATORS if k in keys) + tuple(
         sorted(k for k in keys if k not in INDICATORS)

@@ -158,11 +158,14 @@ async def get_stream_experiment(
 
 
 async def _experiment(services: Services, experiment_id: int) -> ExperimentRecord:
-    rec = services.finished.get(experiment_id)
+    """From memory when nothing was written since it was read (`Store.generation`)."""
+    generation = services.store.generation  # before the read: a write meanwhile makes it stale
+    rec = services.finished.get(experiment_id) or services.current.get(experiment_id, generation)
     if rec is None:
         rec = await anyio.to_thread.run_sync(services.store.get_experiment, experiment_id)
         if rec is not None:
             services.finished.remember(rec)
+            services.current.put(generation, rec)
     if rec is None:
         raise HTTPException(status.HTTP_404_NOT_FOUND, f"experiment {experiment_id} not found")
     return rec

@@ -11,6 +11,7 @@ from datetime import UTC, datetime
 from typing import Any
 
 from sqlalchemy import (
+    JSON,
     BigInteger,
     DateTime,
     Float,
@@ -109,7 +110,8 @@ class PeriodResult(Base):
     experiment_id: Mapped[int] = mapped_column(Integer, primary_key=True)
     trial_index: Mapped[int] = mapped_column(Integer, primary_key=True)
     period: Mapped[int] = mapped_column(Integer, primary_key=True)
-    values: Mapped[str] = mapped_column(Text)  # JSON object: indicator -> float
+    values: Mapped[dict[str, float]] = mapped_column(JSON)
+    """Indicator -> value, as a JSON object the driver reads into a dict (migration 0003)."""
 
 
 class Checkpoint(Base):

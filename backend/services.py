@@ -2,9 +2,13 @@
 
 from __future__ import annotations
 
+import asyncio
 import threading
 from collections import OrderedDict
+from collections.abc import Callable
 from dataclasses import dataclass, field
+
+import anyio
 
 from backend.broker import Broker
 from backend.dispatcher import Dispatcher
@@ -26,6 +30,8 @@ class ResponseCache:
         default_factory=OrderedDict
     )
     _lock: threading.Lock = field(default_factory=threading.Lock)
+    _making: dict[tuple[object, ...], asyncio.Future[bytes]] = field(default_factory=dict)
+    """Bodies being made (`get_or_make`), by (key, revision); event-loop side only."""
 
     def get(self, key: tuple[object, ...], revision: object) -> bytes | None:
         with self._lock:
@@ -41,6 +47,33 @@ class ResponseCache:
             self._data.move_to_end(key)
             while len(self._data) > self.size:
                 self._data.popitem(last=False)
+
+    async def get_or_make(
+        self, key: tuple[object, ...], revision: object, make: Callable[[], bytes]
+    ) -> bytes:
+        """The cached body, or `make()` run once in a worker thread however many requests
+        ask for it meanwhile (every write makes a running experiment's bodies stale at once
+        for all its readers: they wait for one computation instead of each doing it)."""
+        body = self.get(key, revision)
+        if body is not None:
+            return body
+        flight = (key, revision)
+        pending = self._making.get(flight)
+        if pending is not None:
+            return await asyncio.shield(pending)
+        future: asyncio.Future[bytes] = asyncio.get_running_loop().create_future()
+        self._making[flight] = future
+        try:
+            body = await anyio.to_thread.run_sync(make)
+        except BaseException as exc:
+            future.set_exception(exc)
+            future.exception()  # retrieved: the requests waiting get it, or nobody needs it
+            raise
+        finally:
+            del self._making[flight]
+        self.put(key, revision, body)
+        future.set_result(body)
+        return body
 
 
 @dataclass
@@ -71,6 +104,29 @@ class FinishedExperiments:
             self._data.pop(experiment_id, None)
 
 
+@dataclass
+class CurrentRecords:
+    """Records of experiments still changing, each valid for the store generation it was read
+    at (`Store.generation`): between two writes, readers of a running experiment share one
+    read. Small LRU."""
+
+    size: int = 256
+    _data: OrderedDict[int, tuple[int, ExperimentRecord]] = field(default_factory=OrderedDict)
+    _lock: threading.Lock = field(default_factory=threading.Lock)
+
+    def get(self, experiment_id: int, generation: int) -> ExperimentRecord | None:
+        with self._lock:
+            hit = self._data.get(experiment_id)
+            return hit[1] if hit is not None and hit[0] == generation else None
+
+    def put(self, generation: int, rec: ExperimentRecord) -> None:
+        with self._lock:
+            self._data[rec.id] = (generation, rec)
+            self._data.move_to_end(rec.id)
+            while len(self._data) > self.size:
+                self._data.popitem(last=False)
+
+
 class Services:
     """Everything the routes need; started by the app's lifespan (or by a test)."""
 
@@ -85,6 +141,7 @@ class Services:
         self.broker = Broker()
         self.cache = ResponseCache()
         self.finished = FinishedExperiments()
+        self.current = CurrentRecords()
         self.dispatcher: Dispatcher | None = None
         self.started = False
 

@@ -208,13 +208,13 @@ def _add_experiment(
 
 
 def _period_params(experiment_id: int, rows: Sequence[PeriodRow]) -> list[dict[str, Any]]:
-    """Bulk-insert parameters of period_results: each row's indicators as a JSON object."""
+    """Bulk-insert parameters of period_results: each row's indicators (a JSON column)."""
     return [
         {
             "experiment_id": experiment_id,
             "trial_index": r.trial,
             "period": r.period,
-            "values": json.dumps(dict(r.values)),
+            "values": dict(r.values),
         }
         for r in rows
     ]
@@ -260,6 +260,10 @@ class Store:
         self.engine = _engine(url)
         self._write_engine = self.engine.execution_options(alec_write=True)
         self.dialect = self.engine.dialect.name
+        self.generation = 0
+        """Write transactions this store has ended (committed or not): a read made after
+        reading `generation` is current until it changes. The server's only writer is its
+        dispatcher, through this object, so this is what its response caches key on."""
 
     # -- lifecycle -----------------------------------------------------------------------------
 
@@ -267,7 +271,7 @@ class Store:
         """`alembic upgrade head` on this database."""
         cfg = Config()
         cfg.set_main_option("script_location", str(MIGRATIONS))
-        with self._write_engine.begin() as conn:
+        with self._write_conn() as conn:
             cfg.attributes["connection"] = conn
             command.upgrade(cfg, "head")
 
@@ -281,8 +285,20 @@ class Store:
 
     @contextmanager
     def _write(self) -> Iterator[Session]:
-        with Session(self._write_engine, expire_on_commit=False) as session, session.begin():
-            yield session
+        try:
+            with Session(self._write_engine, expire_on_commit=False) as session, session.begin():
+                yield session
+        finally:
+            self.generation += 1  # after the commit: see `generation`
+
+    @contextmanager
+    def _write_conn(self) -> Iterator[Any]:
+        """A Core connection in a write transaction (`_write` for executemany statements)."""
+        try:
+            with self._write_engine.begin() as conn:
+                yield conn
+        finally:
+            self.generation += 1
 
     def _insert_ignore(self, table: Any) -> Any:
         """INSERT … ON CONFLICT DO NOTHING (a replayed period is identical by determinism)."""
@@ -354,7 +370,7 @@ class Store:
         now = utcnow()
         done = list(done)
         pr, tr, ex = (_table(m) for m in (PeriodResult, Trial, Experiment))
-        with self._write_engine.begin() as conn:
+        with self._write_conn() as conn:
             if rows:
                 conn.execute(self._insert_ignore(pr), _period_params(experiment_id, rows))
             if checkpoints:
@@ -454,7 +470,7 @@ class Store:
         """One event of an imported trial's re-simulation: its checkpoints and where its
         verification stands. Its period results (the imported ones) are never touched."""
         tr = _table(Trial)
-        with self._write_engine.begin() as conn:
+        with self._write_conn() as conn:
             if checkpoints:
                 self._store_checkpoints(conn, experiment_id, checkpoints, keep_checkpoint_every)
             conn.execute(
@@ -647,11 +663,10 @@ class Store:
                 )
                 .order_by(PeriodResult.period)
             ).all()
-            return [(int(p), json.loads(v)) for p, v in rows]
+            return [(int(p), dict(v)) for p, v in rows]
 
-    def period_results_raw(self, experiment_id: int) -> list[tuple[int, int, str]]:
-        """All (trial, period, values JSON text) of an experiment, in key order. The caller
-        parses the JSON in one go (much faster than row by row)."""
+    def period_results_raw(self, experiment_id: int) -> list[tuple[int, int, dict[str, float]]]:
+        """All (trial, period, indicators) of an experiment, in key order."""
         pr = _table(PeriodResult)
         with self.engine.connect() as conn:
             rows = conn.execute(

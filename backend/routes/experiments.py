@@ -205,9 +205,10 @@ def import_experiment(
 
 
 @router.get("", response_model=ExperimentsPublic, responses={**R401, **R422})
-def list_experiments(
+async def list_experiments(
     store: StoreDep,
     services: ServicesDep,
+    cache: CacheDep,
     _read: ReadAccess,
     limit: Annotated[int, Query(ge=1, le=200, description="Page size.")] = 50,
     offset: Annotated[int, Query(ge=0, le=2**31, description="Experiments to skip.")] = 0,
@@ -224,19 +225,33 @@ def list_experiments(
             description="Only experiments whose name or preset contains this text (any case).",
         ),
     ] = None,
-) -> ExperimentsPublic:
+) -> Response:
     """A page of experiments, newest first, with the total count of those matching."""
-    rows, total = store.list_experiments(
-        limit=limit, offset=offset, status=status_, preset=preset, text=q
+
+    # Served from memory until the next write (`Store.generation`, read before the query).
+    def page() -> bytes:
+        rows, total = store.list_experiments(
+            limit=limit, offset=offset, status=status_, preset=preset, text=q
+        )
+        data = [public(r, services.dispatcher) for r in rows]
+        body = ExperimentsPublic(data=data, count=total, limit=limit, offset=offset)
+        return body.model_dump_json(by_alias=True).encode()
+
+    key = ("list", limit, offset, status_, preset, q)
+    return Response(
+        await cache.get_or_make(key, store.generation, page), media_type="application/json"
     )
-    data = [public(r, services.dispatcher) for r in rows]
-    return ExperimentsPublic(data=data, count=total, limit=limit, offset=offset)
 
 
 @router.get("/{experiment_id}", response_model=ExperimentPublic, responses={**R401, **R404})
-def get_experiment(exp: ExperimentDep, services: ServicesDep) -> ExperimentPublic:
+async def get_experiment(exp: ExperimentDep, services: ServicesDep, cache: CacheDep) -> Response:
     """One experiment: status, progress (0–1), trials done/total and ETA."""
-    return public(exp, services.dispatcher)
+    # The view changes with the stored progress (the ETA too: it is updated with each write).
+    body = cache.get(("experiment", exp.id), revision(exp))
+    if body is None:
+        body = public(exp, services.dispatcher).model_dump_json(by_alias=True).encode()
+        cache.put(("experiment", exp.id), revision(exp), body)
+    return Response(body, media_type="application/json")
 
 
 def _etag(kind: str, exp: ExperimentRecord, variant: object) -> str:
@@ -276,8 +291,9 @@ async def get_curves(
     if not_modified is not None:
         return not_modified
     if body is None:
-        body = await anyio.to_thread.run_sync(_curves_body, store, exp, trials)
-        cache.put(("curves", exp.id, trials), revision(exp), body)
+        body = await cache.get_or_make(
+            ("curves", exp.id, trials), revision(exp), lambda: _curves_body(store, exp, trials)
+        )
     return json_response(body, etag)
 
 
@@ -301,8 +317,9 @@ async def get_summary(
     if not_modified is not None:
         return not_modified
     if body is None:
-        body = await anyio.to_thread.run_sync(_summary_body, store, exp)
-        cache.put(("summary", exp.id, 0), revision(exp), body)
+        body = await cache.get_or_make(
+            ("summary", exp.id, 0), revision(exp), lambda: _summary_body(store, exp)
+        )
     return json_response(body, etag)
 
 

@@ -120,5 +120,5 @@ def test_fifty_readers_while_the_dispatcher_writes(live: LiveServer) -> None:
     store = live.server.config.app.state.services.store  # type: ignore[attr-defined]
     rows = store.period_results_raw(final["id"])
     assert len(rows) == 2 * 30
-    got = {(t, p): __import__("json").loads(v) for t, p, v in rows}
+    got = {(t, p): v for t, p, v in rows}
     assert got == reference(final["spec"])
