@@ -124,34 +124,7 @@ def bench_curves(trials: int, periods: int, clients: int, requests: int) -> None
             analysis.curves(m, with_trials=False)
             cold.append(time.perf_counter() - t0)
         store.dispose()
-        port = free_port()
-        env = {
-            **os.environ,
-            "ALEC_DATABASE_URL": url,
-            "ALEC_PORT": str(port),
-            "ALEC_WORKERS": "1",
-            "ALEC_LIVE": "false",
-        }
-        proc = subprocess.Popen(
-            [sys.executable, "-m", "cli.main", "serve"],
-            env=env,
-            stdout=subprocess.DEVNULL,
-            stderr=subprocess.DEVNULL,
-            start_new_session=True,
-            cwd=ROOT,
-        )
-        base = f"http://127.0.0.1:{port}"
-        try:
-            deadline = time.monotonic() + 120
-            while True:  # up, and its worker done importing (it would compete for the CPU)
-                try:
-                    h = httpx.get(f"{base}/healthz", timeout=2).json()
-                    if h["workers_ready"] == h["workers"]:
-                        break
-                except (httpx.HTTPError, ValueError, KeyError):
-                    pass
-                assert time.monotonic() < deadline, "server did not start"
-                time.sleep(0.2)
+        with serving(url, tmp) as (base, _):
             path = f"/api/experiments/{exp_id}/curves"
             t0 = time.perf_counter()
             first = httpx.get(base + path, timeout=30)
@@ -160,9 +133,6 @@ def bench_curves(trials: int, periods: int, clients: int, requests: int) -> None
             hammer(base, path, clients, clients * 5)  # warm-up
             lat = hammer(base, path, clients, requests)
             lat_t = hammer(base, path + "?trials=true", clients, requests // 4)
-        finally:
-            os.killpg(proc.pid, signal.SIGTERM)
-            proc.wait(timeout=30)
     ms = [x * 1e3 for x in lat]
     ms_t = [x * 1e3 for x in lat_t]
     print(f"## curves: {trials} trials × {periods} periods, {clients} concurrent clients")
@@ -321,11 +291,12 @@ def serving(url: str, tmp: str) -> Iterator[tuple[str, str]]:
     base = f"http://127.0.0.1:{port}"
     try:
         deadline = time.monotonic() + 120
-        while True:
+        while True:  # up, and its worker done importing (it would compete for the CPU)
             try:
-                if httpx.get(f"{base}/healthz", timeout=2).status_code == 200:
+                h = httpx.get(f"{base}/healthz", timeout=2).json()
+                if h["workers_ready"] == h["workers"]:
                     break
-            except httpx.HTTPError:
+            except (httpx.HTTPError, ValueError, KeyError):
                 pass
             assert proc.poll() is None and time.monotonic() < deadline, "server did not start"
             time.sleep(0.2)
