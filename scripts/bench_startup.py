@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import resource
 import signal
 import socket
 import statistics
@@ -42,21 +43,37 @@ def verdict(value: float, limit: float) -> str:
     return f"{'PASS' if value < limit else 'FAIL'} < {limit:g} s"
 
 
-def wall(cmd: list[str], env: dict[str, str] | None = None) -> float:
+def wall(cmd: list[str]) -> float:
+    return timed(cmd)[0]
+
+
+def timed(cmd: list[str]) -> tuple[float, float]:
+    """Wall time and CPU time (user + system, its children included) of running `cmd`. On a
+    busy machine the CPU time is what the wall time would be on a quiet one."""
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
     t0 = time.perf_counter()
-    subprocess.run(cmd, cwd=ROOT, env=env, check=True, stdout=subprocess.DEVNULL)
-    return time.perf_counter() - t0
+    subprocess.run(cmd, cwd=ROOT, check=True, stdout=subprocess.DEVNULL)
+    elapsed = time.perf_counter() - t0
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return elapsed, (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+
+
+def cpu_seconds(pid: int) -> float:
+    """User + system CPU time of process `pid` so far (not its children), from /proc."""
+    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
 
 
 # -- 1. commands that do not simulate -------------------------------------------------------------
 
 
 def bench_commands(reps: int) -> None:
-    print(f"## commands that do not simulate (wall time, median of {reps} fresh processes)")
+    print(f"## commands that do not simulate (median of {reps} fresh processes)")
     for args in (["--help"], ["presets"], ["serve", "--help"]):
-        times = [wall([*ALEC, *args]) for _ in range(reps)]
-        med = statistics.median(times)
-        print(f"alec {' '.join(args):<12} {med:5.2f} s  (min {min(times):.2f})  {verdict(med, 1)}")
+        runs = [timed([*ALEC, *args]) for _ in range(reps)]
+        med = statistics.median(r[0] for r in runs)
+        cpu = statistics.median(r[1] for r in runs)
+        print(f"alec {' '.join(args):<12} {med:5.2f} s  (CPU {cpu:.2f} s)  {verdict(med, 1)}")
 
 
 # -- 2. alec serve --------------------------------------------------------------------------------
@@ -100,6 +117,7 @@ def bench_serve(imports: list[Path], timeout: float = 180.0) -> dict[str, float]
                     now = time.perf_counter() - t0
                     if "healthz" not in found and _first_ok(client, "/healthz"):
                         found["healthz"] = now
+                        found["healthz_cpu"] = cpu_seconds(proc.pid)
                     if "healthz" in found and "live" not in found and _first_ok(client, "/live/"):
                         found["live"] = now
                     if "healthz" in found and expected and "imported" not in found:
@@ -118,15 +136,16 @@ def bench_serve(imports: list[Path], timeout: float = 180.0) -> dict[str, float]
             if proc.poll() is None:
                 os.killpg(proc.pid, signal.SIGTERM)
             proc.wait(timeout=30)
-    return {k: found.get(k, float("inf")) for k in ("healthz", "live", "imported")}
+    return {k: found.get(k, float("inf")) for k in ("healthz", "healthz_cpu", "live", "imported")}
 
 
 def report_serve(label: str, runs: list[dict[str, float]], imported: int) -> None:
     h = statistics.median(r["healthz"] for r in runs)
+    cpu = statistics.median(r["healthz_cpu"] for r in runs)
     lv = statistics.median(r["live"] for r in runs)
     print(
-        f"alec serve {label}: /healthz {h:5.2f} s  {verdict(h, 2)};  /live/ {lv:5.2f} s  "
-        f"{verdict(lv, 5)}",
+        f"alec serve {label}: /healthz {h:5.2f} s (server CPU {cpu:.2f} s)  {verdict(h, 2)};  "
+        f"/live/ {lv:5.2f} s  {verdict(lv, 5)}",
         end="",
     )
     if imported:
@@ -153,11 +172,12 @@ def bench_first_trial() -> None:
         "--json",
     ]
     wall(cmd)  # fills numba's cache (if it was cold)
-    times = [wall(cmd) for _ in range(3)]
-    med = statistics.median(times)
+    runs = [timed(cmd) for _ in range(3)]
+    med = statistics.median(r[0] for r in runs)
+    cpu = statistics.median(r[1] for r in runs)
     print(
-        f"first trial (alec run alec-ii, 1 × 2,000 steps, numba cache warm): {med:.2f} s  "
-        f"{verdict(med, 2)}"
+        f"first trial (alec run alec-ii, 1 × 2,000 steps, numba cache warm): {med:.2f} s "
+        f"(CPU {cpu:.2f} s)  {verdict(med, 2)}"
     )
 
 
