@@ -175,7 +175,7 @@ def bench_overhead(preset: str, trials: int, steps: int, period: int, reps: int)
 
     with tempfile.TemporaryDirectory() as tmp:
         settings = Settings(database_url=f"sqlite:///{tmp}/alec.db", workers=1, batch_size=trials)
-        executor = LocalExecutor(workers=1)
+        executor = LocalExecutor(workers=1, niceness=0)  # as `alone`: the same priority
         services = Services(settings, executor=executor)
         app = create_app(settings, services=services)
         with TestClient(app) as client:
