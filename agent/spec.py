@@ -11,7 +11,6 @@ from typing import Annotated, Any, Literal, Self
 
 from pydantic import (
     BaseModel,
-    ConfigDict,
     Field,
     SerializerFunctionWrapHandler,
     model_serializer,
@@ -44,7 +43,7 @@ Coefficient = Annotated[float, Field(ge=-10, le=10)]
 
 class Frozen(BaseModel):
     # finite floats only, as every spec; each field's docstring is its OpenAPI description
-    model_config = ConfigDict(**SPEC_CONFIG, use_attribute_docstrings=True)
+    model_config = SPEC_CONFIG
 
     @model_validator(mode="before")
     @classmethod

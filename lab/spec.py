@@ -4,8 +4,7 @@ from __future__ import annotations
 
 from typing import Annotated, Any, Self
 
-import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import BaseModel, Field, model_validator
 
 from agent.spec import ControllerSpec
 from sim.spec import DEFAULT_WORLD, SPEC_CONFIG, WorldSpec, reject_loose_ints, world_preset
@@ -22,7 +21,7 @@ class ExperimentSpec(BaseModel):
     """What `alec run` and `POST /api/experiments` take. Immutable once created."""
 
     # each field's docstring is its OpenAPI description
-    model_config = ConfigDict(**SPEC_CONFIG, use_attribute_docstrings=True)
+    model_config = SPEC_CONFIG
 
     @model_validator(mode="before")
     @classmethod
@@ -76,5 +75,7 @@ class ExperimentSpec(BaseModel):
 
 def trial_seed(root: int, index: int) -> int:
     """The seed of trial `index`: depends on (root, index) only, never on batching."""
+    import numpy as np  # here: `alec --help` and `alec presets` start without numpy
+
     ss = np.random.SeedSequence(entropy=root, spawn_key=(index,))
     return int(ss.generate_state(1, dtype=np.uint64)[0] >> np.uint64(1))

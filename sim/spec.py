@@ -30,10 +30,16 @@ MAX_NAME: Final = 200
 """Longest name or label of any spec (the experiment name column's length)."""
 
 SPEC_CONFIG: Final = ConfigDict(
-    frozen=True, extra="forbid", validate_default=True, allow_inf_nan=False
+    frozen=True,
+    extra="forbid",
+    validate_default=True,
+    allow_inf_nan=False,
+    use_attribute_docstrings=True,
 )
 """Every spec: immutable, unknown fields rejected, defaults validated, and NaN/±Infinity refused
-wherever a float is taken (one NaN in a stored spec used to break every list page)."""
+wherever a float is taken (one NaN in a stored spec used to break every list page); each field's
+docstring is its description in the JSON schema (the API's OpenAPI and the dashboard form's
+help)."""
 
 
 def storable_text(text: str) -> str:
