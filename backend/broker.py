@@ -49,7 +49,8 @@ class Broker:
         with self._lock:
             subs = list(self._subs)
         for sub in subs:
-            if sub.experiment_id is None or sub.experiment_id == payload.get("id"):
+            mine = sub.experiment_id == payload.get("id") and payload.get("type") != "study"
+            if sub.experiment_id is None or mine:
                 try:
                     sub.loop.call_soon_threadsafe(sub.put, payload)
                 except RuntimeError:  # the subscriber's loop is closed

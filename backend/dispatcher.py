@@ -36,7 +36,15 @@ from backend.executors import Executor
 from backend.models import utcnow
 from backend.protocol import JobEvent, JobFailed, JobFinished, JobSpec, Message, next_job_id
 from backend.settings import Settings
-from backend.store import TERMINAL, ExperimentRecord, PeriodRow, Progress, Store
+from backend.store import (
+    TERMINAL,
+    ExperimentRecord,
+    NewMember,
+    PeriodRow,
+    Progress,
+    Store,
+    StudyRecord,
+)
 from backend.versions import code_version
 from lab.spec import ExperimentSpec
 from lab.verify import Mismatch, compare_period
@@ -227,6 +235,16 @@ class Dispatcher:
 
     def delete(self, experiment_id: int) -> bool:
         return self.call(self._delete, experiment_id)
+
+    def create_study(
+        self, study_json: dict[str, Any], members: list[NewMember], name: str, version: str
+    ) -> StudyRecord:
+        """Queue a study's experiments (each then runs like any other) and record the study."""
+        return self.call(self._create_study, study_json, members, name, version)
+
+    def cancel_study(self, study_id: int) -> StudyRecord | None:
+        """Cancel every experiment of a study that has not finished."""
+        return self.call(self._cancel_study, study_id)
 
     def resimulate(self, experiment_id: int, trial: int) -> bool:
         """Queue the re-simulation of an imported trial that was never verified; True when it
@@ -561,6 +579,27 @@ class Dispatcher:
         rec = insert()
         self._publish_record(rec, kind="created")
         return rec, True
+
+    def _create_study(
+        self, study_json: dict[str, Any], members: list[NewMember], name: str, version: str
+    ) -> StudyRecord:
+        study, exps = self.store.create_study(study_json, members, name=name, code_version=version)
+        for rec in exps:
+            self._publish_record(rec, kind="created")
+        self._maybe_queued = True
+        self.broker.publish({"type": "study", "id": study.id, "status": "queued"})
+        return study
+
+    def _cancel_study(self, study_id: int) -> StudyRecord | None:
+        study = self.store.get_study(study_id)
+        if study is None:
+            return None
+        self.store.cancel_study(study_id)
+        for m in study.members:
+            if m.experiment_id is not None:
+                self._cancel(m.experiment_id)
+        self.broker.publish({"type": "study", "id": study_id, "status": "cancelled"})
+        return self.store.get_study(study_id)
 
     # 5. verify --------------------------------------------------------------------------------
 

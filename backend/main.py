@@ -18,7 +18,7 @@ from fastapi.staticfiles import StaticFiles
 from backend import live_proxy, logs
 from backend.executors import Executor
 from backend.guard import RequestGuard
-from backend.routes import experiments, misc, paper
+from backend.routes import experiments, misc, paper, studies
 from backend.services import Services, code_version
 from backend.settings import Settings
 from backend.validation import validation_handler
@@ -79,6 +79,7 @@ def create_app(
             expose_headers=["ETag"],
         )
     app.include_router(experiments.router)
+    app.include_router(studies.router)
     app.include_router(misc.api)
     app.include_router(paper.router)
     app.include_router(misc.root)

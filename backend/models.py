@@ -138,3 +138,33 @@ class ApiToken(Base):
     name: Mapped[str | None] = mapped_column(String(200))
     created_at: Mapped[datetime] = mapped_column(UTCDateTime, default=utcnow)
     last_used_at: Mapped[datetime | None] = mapped_column(UTCDateTime)
+
+
+class Study(Base):
+    """A study (lab.study.StudySpec): its experiments are ordinary rows of `experiments`."""
+
+    __tablename__ = "studies"
+
+    id: Mapped[int] = mapped_column(Integer, primary_key=True, autoincrement=True)
+    name: Mapped[str] = mapped_column(String(200))
+    spec: Mapped[str] = mapped_column(Text)  # the StudySpec as JSON
+    created_at: Mapped[datetime] = mapped_column(UTCDateTime, default=utcnow)
+    cancelled_at: Mapped[datetime | None] = mapped_column(UTCDateTime)
+    code_version: Mapped[str] = mapped_column(String(100))
+
+
+class StudyMember(Base):
+    """One setting (or baseline) of a study and the experiment that runs it."""
+
+    __tablename__ = "study_members"
+
+    study_id: Mapped[int] = mapped_column(
+        ForeignKey("studies.id", ondelete="CASCADE"), primary_key=True
+    )
+    position: Mapped[int] = mapped_column(Integer, primary_key=True)
+    experiment_id: Mapped[int | None] = mapped_column(
+        ForeignKey("experiments.id", ondelete="SET NULL"), index=True
+    )
+    label: Mapped[str] = mapped_column(String(300))
+    axis_values: Mapped[str] = mapped_column(Text)  # JSON object: axis path -> value
+    baseline: Mapped[str | None] = mapped_column(String(100))

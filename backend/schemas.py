@@ -607,10 +607,10 @@ class ProgressEvent(BaseModel):
         }
     )
 
-    type: Literal["created", "progress", "deleted"]
-    """What happened."""
+    type: Literal["created", "progress", "deleted", "study"]
+    """What happened ('study': a study was created or cancelled; only on /api/events)."""
     id: int
-    """Experiment id."""
+    """Experiment id (the study's id for 'study' events)."""
     status: str
     """Status after the event ('deleted' for deletions)."""
     progress: float | None = None

@@ -37,7 +37,17 @@ from sqlalchemy.dialects import postgresql, sqlite
 from sqlalchemy.engine import make_url
 from sqlalchemy.orm import Session
 
-from backend.models import ApiToken, Base, Checkpoint, Experiment, PeriodResult, Trial, utcnow
+from backend.models import (
+    ApiToken,
+    Base,
+    Checkpoint,
+    Experiment,
+    PeriodResult,
+    Study,
+    StudyMember,
+    Trial,
+    utcnow,
+)
 from lab.spec import ExperimentSpec, trial_seed
 
 MIGRATIONS = Path(__file__).parent / "migrations"
@@ -740,3 +750,119 @@ class Store:
         with self._write() as s:
             for token_id, when in last_used.items():
                 s.execute(update(ApiToken).where(ApiToken.id == token_id).values(last_used_at=when))
+
+    # -- studies (lab.study): a named set of ordinary experiments --------------------------------
+
+    def create_study(
+        self,
+        study_json: Mapping[str, Any],
+        members: Sequence[NewMember],
+        *,
+        name: str,
+        code_version: str,
+    ) -> tuple[StudyRecord, list[ExperimentRecord]]:
+        """Insert a study and one queued experiment per member, in one transaction."""
+        with self._write() as s:
+            row = Study(
+                name=name,
+                spec=json.dumps(study_json, sort_keys=True),
+                created_at=utcnow(),
+                code_version=code_version,
+            )
+            s.add(row)
+            s.flush()
+            exps = []
+            for position, m in enumerate(members):
+                exp = _add_experiment(s, m.spec, "queued", m.name, m.preset, code_version, None)
+                s.flush()
+                exps.append(ExperimentRecord.of(exp))
+                s.add(
+                    StudyMember(
+                        study_id=row.id,
+                        position=position,
+                        experiment_id=exp.id,
+                        label=m.label,
+                        axis_values=json.dumps(dict(m.values)),
+                        baseline=m.baseline,
+                    )
+                )
+            s.flush()
+            return self._study_record(s, row), exps
+
+    def cancel_study(self, study_id: int) -> None:
+        with self._write() as s:
+            row = s.get(Study, study_id)
+            if row is not None and row.cancelled_at is None:
+                row.cancelled_at = utcnow()
+
+    def get_study(self, study_id: int) -> StudyRecord | None:
+        with self._read() as s:
+            row = s.get(Study, study_id)
+            return self._study_record(s, row) if row is not None else None
+
+    def list_studies(self, *, limit: int, offset: int) -> tuple[list[StudyRecord], int]:
+        """A page of studies, newest first, and the total."""
+        with self._read() as s:
+            total = s.scalar(select(func.count()).select_from(Study)) or 0
+            rows = s.scalars(
+                select(Study).order_by(Study.id.desc()).limit(limit).offset(offset)
+            ).all()
+            return [self._study_record(s, r) for r in rows], int(total)
+
+    def experiments_by_id(self, ids: Sequence[int]) -> dict[int, ExperimentRecord]:
+        with self._read() as s:
+            rows = s.scalars(select(Experiment).where(Experiment.id.in_(list(ids)))).all()
+            return {r.id: ExperimentRecord.of(r) for r in rows}
+
+    @staticmethod
+    def _study_record(s: Session, row: Study) -> StudyRecord:
+        members = s.scalars(
+            select(StudyMember).where(StudyMember.study_id == row.id).order_by(StudyMember.position)
+        ).all()
+        return StudyRecord(
+            id=row.id,
+            name=row.name,
+            spec_json=json.loads(row.spec),
+            created_at=row.created_at,
+            cancelled_at=row.cancelled_at,
+            code_version=row.code_version,
+            members=tuple(
+                StudyMemberRecord(
+                    m.position, m.experiment_id, m.label, json.loads(m.axis_values), m.baseline
+                )
+                for m in members
+            ),
+        )
+
+
+@dataclass(frozen=True)
+class NewMember:
+    """One experiment of a study to insert."""
+
+    spec: ExperimentSpec
+    name: str
+    preset: str | None
+    label: str
+    values: Mapping[str, Any]
+    baseline: str | None
+
+
+@dataclass(frozen=True)
+class StudyMemberRecord:
+    position: int
+    experiment_id: int | None
+    """None once the experiment was deleted."""
+    label: str
+    values: dict[str, Any]
+    baseline: str | None
+
+
+@dataclass(frozen=True)
+class StudyRecord:
+    id: int
+    name: str
+    spec_json: dict[str, Any]
+    created_at: datetime
+    cancelled_at: datetime | None
+    code_version: str
+    members: tuple[StudyMemberRecord, ...]

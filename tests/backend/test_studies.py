@@ -1,0 +1,140 @@
+"""/api/studies on SQLite and PostgreSQL with the real local executor: a study's experiments are
+ordinary experiments (bit-identical to submitting them one by one), its table is lab.stats'
+summary and verdict, bad axes are 422s naming the axis and value, cancel cancels them all."""
+
+from __future__ import annotations
+
+import json
+import math
+from typing import Any
+
+import numpy as np
+
+from lab.stats import Z95
+from tests.backend.helpers import Api
+
+TINY: dict[str, Any] = {"trials": 2, "steps": 4000, "period": 2000, "seed": 3}
+STUDY: dict[str, Any] = {
+    "name": "T sweep",
+    "preset": "ebii",
+    **TINY,
+    "axes": [{"path": "controller.qnet.temperature", "values": [0.05, 0.3]}],
+    "baselines": ["random"],
+    "permutations": 200,
+}
+
+
+def _post(api: Api, body: dict[str, Any]) -> Any:
+    return api.client.post("/api/studies", json=body, headers=api.submit)
+
+
+def _raw(api: Api, exp_id: int) -> list[tuple[int, int, dict[str, float]]]:
+    rows = api.services.store.period_results_raw(exp_id)
+    return [(t, p, json.loads(v)) for t, p, v in rows]
+
+
+def test_study_runs_like_its_experiments_one_by_one(api: Api) -> None:
+    r = _post(api, STUDY)
+    assert r.status_code == 201, r.text
+    study = r.json()
+    assert [s["label"] for s in study["settings"]] == [
+        "ebii temperature=0.05",
+        "ebii temperature=0.3",
+        "random",
+    ]
+    assert study["status"] == "queued"
+    ids = study["experiments"]
+    for i in ids:
+        assert api.wait(i)["status"] == "completed"
+    done = api.client.get(f"/api/studies/{study['id']}").json()
+    assert done["status"] == "completed" and done["progress"] == 1.0
+    assert done["baseline"] == "random" and done["summary_periods"] == 1
+
+    # The same experiments submitted one by one give the same stored numbers, bit for bit.
+    for i in ids:
+        spec = api.client.get(f"/api/experiments/{i}").json()["spec"]
+        body = {k: spec[k] for k in ("controller", "world", "trials", "steps", "period", "seed")}
+        alone = api.create(body)
+        assert api.wait(alone["id"])["status"] == "completed"
+        assert _raw(api, alone["id"]) == _raw(api, i)
+    temps = [api.client.get(f"/api/experiments/{i}").json()["spec"] for i in ids]
+    assert [t["controller"]["qnet"]["temperature"] for t in temps[:2]] == [0.05, 0.3]
+    assert temps[2]["controller"]["selector"] == "random"
+
+    # The table's cells by hand: each trial's last period, mean ± 1.96 s/√n over the 2 trials.
+    for row, i in zip(done["settings"], ids, strict=True):
+        assert row["experiment_id"] == i and row["status"] == "completed"
+        last = {t: v for t, p, v in _raw(api, i) if p == 1}
+        for name, cell in row["indicators"].items():
+            x = np.array([last[0][name], last[1][name]])
+            assert cell["n"] == 2
+            assert math.isclose(cell["mean"], x.mean(), rel_tol=1e-12, abs_tol=1e-12)
+            half = Z95 * x.std(ddof=1) / math.sqrt(2)
+            assert math.isclose(cell["ci95"], half, rel_tol=1e-9, abs_tol=1e-12)
+        if row["baseline"] is None:
+            assert set(row["verdicts"]) == set(row["indicators"])
+            # 2 trials: nothing can be "different" at K=200, and "same" has too few trials
+            assert all(v in ("inconclusive", "too few trials") for v in row["verdicts"].values())
+        else:
+            assert row["verdicts"] == {}
+
+    listed = api.client.get("/api/studies").json()
+    assert listed["count"] == 1
+    assert listed["data"][0]["status"] == "completed" and listed["data"][0]["settings"] == 3
+
+
+def test_bad_axes_are_422_naming_axis_and_value(paused_api: Api) -> None:
+    cases = [
+        ({"path": "controller.qnet.temprature", "values": [0.1]}, "controller.qnet.temprature"),
+        ({"path": "controller.qnet.temperature", "values": [0.1, -1]}, "value -1"),
+        ({"path": "controller.qnet.temperature", "values": ["hot"]}, 'value "hot"'),
+        ({"path": "period", "values": [3]}, "axis period: value 3"),
+    ]
+    for axis, words in cases:
+        r = _post(paused_api, {**STUDY, "axes": [axis]})
+        assert r.status_code == 422, r.text
+        msg = r.json()["message"]
+        assert words in msg and axis["path"] in msg, msg
+    r = _post(paused_api, {**STUDY, "baselines": ["nope"]})
+    assert r.status_code == 422 and "unknown preset" in r.text
+    r = _post(
+        paused_api,
+        {
+            **STUDY,
+            "mode": "zip",
+            "axes": [*STUDY["axes"], {"path": "controller.qnet.gamma", "values": [0.7]}],
+        },
+    )
+    assert r.status_code == 422 and "equally many" in r.text
+    assert paused_api.client.get("/api/experiments").json()["count"] == 0
+    assert paused_api.client.get("/api/studies").json()["count"] == 0
+    assert paused_api.client.post("/api/studies", json=STUDY).status_code == 401
+
+
+def test_grid_and_zip_expand(paused_api: Api) -> None:
+    axes = [
+        {"path": "controller.qnet.temperature", "values": [0.05, 0.1]},
+        {"path": "controller.qnet.learning_rate", "values": [0.01, 0.03]},
+    ]
+    grid = _post(paused_api, {**STUDY, "axes": axes, "baselines": []}).json()
+    assert [s["values"] for s in grid["settings"]] == [
+        {"controller.qnet.temperature": t, "controller.qnet.learning_rate": lr}
+        for t in (0.05, 0.1)
+        for lr in (0.01, 0.03)
+    ]
+    zipped = _post(paused_api, {**STUDY, "axes": axes, "mode": "zip"}).json()
+    assert [s["label"] for s in zipped["settings"]] == [
+        "ebii temperature=0.05 learning_rate=0.01",
+        "ebii temperature=0.1 learning_rate=0.03",
+        "random",
+    ]
+
+
+def test_cancel_cancels_its_experiments(paused_api: Api) -> None:
+    study = _post(paused_api, STUDY).json()
+    r = paused_api.client.post(f"/api/studies/{study['id']}/cancel", headers=paused_api.submit)
+    assert r.status_code == 200, r.text
+    assert r.json()["status"] == "cancelled"
+    for i in study["experiments"]:
+        assert paused_api.client.get(f"/api/experiments/{i}").json()["status"] == "cancelled"
+    assert paused_api.client.get("/api/studies/999").status_code == 404
