@@ -40,6 +40,19 @@ def _detail(response: Any) -> str:
     return json.dumps(body)[:200]
 
 
+def check_answer(r: Any, base: str, what: str = "") -> None:
+    """Exit 2 with one line (prefixed by `what`) unless the server answered 200 or 201."""
+    if r.status_code == 422:
+        fail(f"{what}rejected by the server: {_detail(r)}")
+    if r.status_code in (401, 403):
+        fail(
+            f"{what}the server at {base} refused it ({r.status_code}: {_detail(r)}); "
+            f"give a submit token with --token or {TOKEN_ENV}"
+        )
+    if r.status_code not in (200, 201):
+        fail(f"{what}the server at {base} answered {r.status_code}: {_detail(r)}")
+
+
 def import_files(
     files: Annotated[
         list[Path], typer.Argument(help="Results files (`alec run --out`): .json or .json.gz.")
@@ -82,15 +95,7 @@ def import_files(
                     f"cannot reach the ALEC Lab server at {base} ({type(exc).__name__}: {exc}); "
                     "start it with `alec serve` or give --server URL"
                 )
-            if r.status_code == 422:
-                fail(f"{path}: rejected by the server: {_detail(r)}")
-            if r.status_code in (401, 403):
-                fail(
-                    f"{path}: the server at {base} refused it ({r.status_code}: {_detail(r)}); "
-                    f"give a submit token with --token or {TOKEN_ENV}"
-                )
-            if r.status_code not in (200, 201):
-                fail(f"{path}: the server at {base} answered {r.status_code}: {_detail(r)}")
+            check_answer(r, base, f"{path}: ")
             try:
                 exp = r.json()
                 exp_id, trials = int(exp["id"]), int(exp["trials_total"])

@@ -21,7 +21,7 @@ from rich.console import Console
 from rich.table import Table
 
 from agent.presets import PRESETS, get_preset
-from cli import import_, live, reproduce, run, serve, stats, verify
+from cli import import_, live, reproduce, run, serve, stats, sweep, verify
 from cli.errors import fail
 
 app = typer.Typer(
@@ -91,7 +91,7 @@ def bench(
     out.print(table)
 
 
-for family in (stats, import_, reproduce, verify, serve, live):
+for family in (stats, import_, reproduce, verify, serve, live, sweep):
     family.register(app)
 
 

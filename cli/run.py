@@ -87,16 +87,20 @@ def _load_bundle(path: Path) -> Bundle:
         fail(f"--resume: {path} is not an alec checkpoint ({e})")
 
 
+SpecFileOption = Annotated[
+    Path | None, typer.Option("--spec", help="A ControllerSpec JSON file instead of a preset.")
+]
+WorldOption = Annotated[
+    str, typer.Option("--world", help="World preset name or WorldSpec JSON file.")
+]
+
+
 def run(
     controller: Annotated[
         str | None, typer.Option(help="A preset name (see `alec presets`).")
     ] = None,
-    spec: Annotated[
-        Path | None, typer.Option(help="A ControllerSpec JSON file instead of a preset.")
-    ] = None,
-    world: Annotated[
-        str, typer.Option(help="World preset name or WorldSpec JSON file.")
-    ] = DEFAULT_WORLD,
+    spec: SpecFileOption = None,
+    world: WorldOption = DEFAULT_WORLD,
     trials: Annotated[int, typer.Option(help="Trials (paper: 100).")] = 100,
     steps: Annotated[int, typer.Option(help="Steps per trial (paper: 3,000,000).")] = 3_000_000,
     period: Annotated[int, typer.Option(help="Steps per period (paper: 50,000).")] = 50_000,

@@ -178,8 +178,28 @@ def compare(
         _print_tables(doc, run_a, run_b, permutations, seed)
 
 
+def _expand_studies(paths: list[Path]) -> list[Path]:
+    """Each study document (`alec sweep --out`) replaced by the results files it lists."""
+    from lab.report import ResultsFormatError, read_document
+    from lab.study import results_paths
+
+    out: list[Path] = []
+    for path in paths:
+        try:
+            listed = results_paths(path, read_document(path)) if path.suffix == ".json" else None
+        except ResultsFormatError:
+            listed = None  # load_results says what is wrong with it
+        except ValueError as exc:
+            fail(str(exc))
+        out += listed if listed is not None else [path]
+    return out
+
+
 def report(
-    results: Annotated[list[Path], typer.Argument(help="Results files (`alec run --out`).")],
+    results: Annotated[
+        list[Path],
+        typer.Argument(help="Results files (`alec run --out`) or study documents (`alec sweep`)."),
+    ],
     out: Annotated[Path, typer.Option("--out", help="Directory for the report and figures.")],
     name: Annotated[str, typer.Option(help="File name of the Markdown report.")] = "report.md",
     figures: Annotated[str, typer.Option(help="Figures directory, relative to --out.")] = "figures",
@@ -206,7 +226,7 @@ def report(
         fail(f"--notes: cannot read {notes} ({exc.strerror or exc})")
     options = ReportOptions(name, figures, title, text, permutations, seed)
     try:
-        path = write_report(results, out, options)
+        path = write_report(_expand_studies(results), out, options)
     except ValueError as exc:
         fail(str(exc))
     except OSError as exc:

@@ -1,0 +1,262 @@
+"""`alec sweep`: a study — one experiment varied along axes (`--vary PATH=V1,V2,…`), as a grid or
+zipped, plus baselines — run on this machine's cores, or submitted to a running service.
+
+Locally, `--out study.json` writes the study document (the per-setting table) and, in the
+directory beside it (`study/`), every experiment's results file in the `alec run --out` format:
+`alec report study.json` (or `alec report study/*.json`) and `alec compare study/A.json
+study/B.json` read them. Bad input is one line on stderr and exit code 2.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import sys
+from pathlib import Path
+from typing import TYPE_CHECKING, Annotated, Any
+
+import typer
+from pydantic import ValidationError
+from rich.console import Console
+from rich.table import Table
+
+from cli.errors import fail
+from cli.import_ import DEFAULT_SERVER, SERVER_ENV, TIMEOUT_S, TOKEN_ENV, check_answer
+from cli.run import SpecFileOption, WorldOption, build_experiment, load_controller, load_world
+from lab.errors import validation_message
+from sim.spec import DEFAULT_WORLD
+
+if TYPE_CHECKING:
+    from lab.study import Axis, StudySpec
+
+err = Console(stderr=True)
+out = Console()
+
+
+def _value(text: str) -> Any:
+    """A JSON value (number, true, null, "…", [..]) or else the text itself."""
+    try:
+        return json.loads(text)
+    except json.JSONDecodeError:
+        return text
+
+
+def parse_vary(items: list[str]) -> list[Axis]:
+    from lab.study import Axis
+
+    axes = []
+    for item in items:
+        path, sep, values = item.partition("=")
+        if not sep or not path or not values:
+            fail(
+                "--vary: expected PATH=V1,V2,… (e.g. controller.qnet.temperature=0.05,0.1), "
+                f"got {item!r}"
+            )
+        try:
+            axes.append(
+                Axis(path=path.strip(), values=[_value(v.strip()) for v in values.split(",")])
+            )
+        except ValidationError as exc:
+            fail(f"--vary {path}: {validation_message(exc)}")
+    return axes
+
+
+def _print_table(doc: dict[str, Any]) -> None:
+    rows = doc["settings"]
+    names = [
+        n
+        for n in ("reinforcement", "energy", "distance", "collisions")
+        if any(n in r["indicators"] for r in rows)
+    ]
+    t = Table(
+        title=f"{doc['study']['name']}: last {doc['summary_periods']} period(s), "
+        "mean ± 95 % CI (verdict vs the baseline)"
+    )
+    t.add_column("setting", no_wrap=True)
+    for n in names:
+        t.add_column(n, justify="right")
+    for r in rows:
+        cells = []
+        for n in names:
+            c = r["indicators"].get(n)
+            if c is None or c["mean"] is None:
+                cells.append("—")
+                continue
+            text = f"{c['mean']:.3g}" + ("" if c["ci95"] is None else f" ± {c['ci95']:.2g}")
+            v = r["verdicts"].get(n)
+            cells.append(text + (f" ({v})" if v else ""))
+        t.add_row(r["label"], *cells)
+    out.print(t)
+
+
+def _submit(body: dict[str, Any], server: str, token: str | None, json_out: bool) -> None:
+    import httpx
+
+    base = server.rstrip("/")
+    headers = {"Content-Type": "application/json"}
+    if token:
+        headers["Authorization"] = f"Bearer {token}"
+    try:
+        with httpx.Client(headers=headers, timeout=httpx.Timeout(TIMEOUT_S, connect=10.0)) as c:
+            r = c.post(f"{base}/api/studies", content=json.dumps(body))
+    except (httpx.HTTPError, httpx.InvalidURL) as exc:
+        fail(f"cannot reach the ALEC Lab server at {base} ({type(exc).__name__}: {exc})")
+    check_answer(r, base)
+    study = r.json()
+    if json_out:
+        sys.stdout.write(json.dumps(study) + "\n")
+    else:
+        typer.echo(
+            f"study {study['id']} queued: experiments "
+            f"{', '.join(map(str, study['experiments']))}; {base}/#/studies/{study['id']}"
+        )
+
+
+def sweep(
+    vary: Annotated[
+        list[str],
+        typer.Option(
+            help="PATH=V1,V2,…: a field of the experiment spec and its values "
+            "(repeat for more axes)."
+        ),
+    ],
+    preset: Annotated[
+        str | None, typer.Option(help="The base controller preset (see `alec presets`).")
+    ] = None,
+    spec: SpecFileOption = None,
+    world: WorldOption = DEFAULT_WORLD,
+    trials: Annotated[int, typer.Option(help="Trials per setting.")] = 20,
+    steps: Annotated[int, typer.Option(help="Steps per trial.")] = 300_000,
+    period: Annotated[int, typer.Option(help="Steps per period.")] = 50_000,
+    seed: Annotated[int, typer.Option(help="Root seed of every setting.")] = 0,
+    zip_axes: Annotated[
+        bool, typer.Option("--zip", help="Zip the axes (i-th values together) instead of a grid.")
+    ] = False,
+    baseline: Annotated[
+        list[str] | None,
+        typer.Option(help="A baseline preset (e.g. random); the first is tested against."),
+    ] = None,
+    name: Annotated[str | None, typer.Option(help="The study's name.")] = None,
+    summary_periods: Annotated[
+        int | None, typer.Option(help="Summary window: the last k periods.")
+    ] = None,
+    permutations: Annotated[
+        int, typer.Option(help="RANOVA permutations of each verdict.")
+    ] = 10_000,
+    jobs: Annotated[int, typer.Option(help="Processes (default: every core).")] = 0,
+    out_file: Annotated[
+        Path | None,
+        typer.Option("--out", help="Study document; results files go in the directory beside it."),
+    ] = None,
+    json_out: Annotated[
+        bool, typer.Option("--json", help="Print the table (or the server's answer) as JSON.")
+    ] = False,
+    server: Annotated[
+        str | None,
+        typer.Option(
+            envvar=SERVER_ENV,
+            help=f"Submit to this service instead of running here (e.g. {DEFAULT_SERVER}).",
+        ),
+    ] = None,
+    token: Annotated[
+        str | None, typer.Option(envvar=TOKEN_ENV, help="A submit token, with --server.")
+    ] = None,
+) -> None:
+    """Vary fields of an experiment over a grid (or zipped) and get each setting's indicators
+    with 95 % CIs and the paper's verdict against a baseline."""
+    from lab.study import StudyError, StudySpec, settings
+
+    axes = parse_vary(vary)
+    baselines = baseline or []
+    if server is not None:
+        if (preset is None) == (spec is None):
+            fail("give exactly one of --preset NAME or --spec FILE")
+        body: dict[str, Any] = {
+            "name": name or f"{preset or spec} sweep",
+            "trials": trials,
+            "steps": steps,
+            "period": period,
+            "seed": seed,
+            "axes": [a.model_dump() for a in axes],
+            "mode": "zip" if zip_axes else "grid",
+            "baselines": baselines,
+            "permutations": permutations,
+        }
+        if preset is not None:
+            body["preset"] = preset
+        else:
+            body["controller"] = load_controller(None, spec).model_dump(mode="json")
+        body["world"] = (
+            load_world(world).model_dump(mode="json") if world.endswith(".json") else world
+        )
+        if summary_periods is not None:
+            body["summary_periods"] = summary_periods
+        _submit(body, server, token, json_out)
+        return
+
+    ctrl = load_controller(preset, spec)
+    base = build_experiment(
+        ctrl, load_world(world), trials=trials, steps=steps, period=period, seed=seed
+    )
+    label = preset or ctrl.name
+    try:
+        study = StudySpec(
+            name=name or f"{label} sweep",
+            base=base,
+            base_label=label,
+            axes=axes,
+            mode="zip" if zip_axes else "grid",
+            baselines=baselines,
+            summary_periods=summary_periods,
+            permutations=permutations,
+        )
+        members = settings(study)
+    except ValidationError as exc:
+        fail(validation_message(exc))
+    except StudyError as exc:
+        fail(str(exc))
+    _run(study, members, jobs or os.cpu_count() or 1, out_file, json_out)
+
+
+def _run(
+    study: StudySpec, members: list[Any], jobs: int, out_file: Path | None, json_out: bool
+) -> None:
+    import tempfile
+
+    from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
+
+    from lab.study import run_local, write_study
+
+    total = sum(m.spec.trials * m.spec.n_periods for m in members)
+    with Progress(
+        TextColumn("{task.description}"),
+        BarColumn(),
+        TextColumn("{task.completed:.0f}/{task.total:.0f} trial-periods"),
+        TimeRemainingColumn(),
+        console=err,
+        transient=True,
+    ) as bar:
+        task = bar.add_task(f"{study.name} ({len(members)} experiments)", total=total)
+        docs = run_local(
+            members,
+            min(jobs, sum(-(-m.spec.trials // 10) for m in members)),
+            lambda n: bar.advance(task, n),
+        )
+    if out_file is not None:
+        try:
+            doc = write_study(out_file, study, members, docs)
+        except OSError as exc:
+            fail(f"--out: cannot write {out_file} ({exc.strerror or exc})")
+    else:
+        with tempfile.TemporaryDirectory() as tmp:
+            doc = write_study(Path(tmp) / "study.json", study, members, docs)
+    if json_out:
+        rows = doc["settings"] if out_file else [{**r, "results": None} for r in doc["settings"]]
+        sys.stdout.write(json.dumps(rows, allow_nan=False) + "\n")
+    else:
+        _print_table(doc)
+
+
+def register(app: typer.Typer) -> None:
+    """Add `sweep` to the `alec` CLI."""
+    app.command("sweep")(sweep)
