@@ -30,6 +30,9 @@ export type PaperGap = Schemas['PaperGap'];
 export type PaperTableCell = Schemas['PaperTableCell'];
 export type Notes = Schemas['NotesPublic'];
 export type FieldError = Schemas['FieldError'];
+export type Study = Schemas['StudyPublic'];
+export type StudySetting = Schemas['SettingPublic'];
+export type StudyPage = Schemas['StudiesPublic'];
 export type ValidationProblem = Schemas['ValidationProblem'];
 
 export const STATUSES: readonly ExperimentStatus[] = [
@@ -146,6 +149,9 @@ export interface ListQuery {
 export const api = {
   listExperiments: (q: ListQuery = {}, o?: RequestOptions) =>
     request<ExperimentPage>('GET', apiPath('/api/experiments', {}, { ...q }), undefined, o),
+  listStudies: (o?: RequestOptions) => request<StudyPage>('GET', apiPath('/api/studies'), undefined, o),
+  getStudy: (id: number, o?: RequestOptions) =>
+    request<Study>('GET', apiPath('/api/studies/{study_id}', { study_id: id }), undefined, o),
   getExperiment: (id: number, o?: RequestOptions) =>
     request<Experiment>('GET', apiPath('/api/experiments/{experiment_id}', { experiment_id: id }), undefined, o),
   createExperiment: (body: ExperimentCreate, o?: RequestOptions) =>

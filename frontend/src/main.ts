@@ -4,6 +4,7 @@
 //   #/compare?ids=A,B,…   comparison (A is the baseline)
 //   #/paper[?ids=A,B,…]   the paper's Tables 3-5, verdicts and claims beside ours
 //   #/notes               the reproduction notes
+//   #/studies[/ID]        studies (sweeps) and one study's table and plot
 import './style.css';
 import { setReadToken } from './api';
 import { h } from './dom';
@@ -11,6 +12,7 @@ import { comparePage } from './pages/compare';
 import { experimentPage } from './pages/experiment';
 import { experimentsPage } from './pages/experiments';
 import { notesPage, paperPage } from './pages/paperPage';
+import { studiesPage, studyPage } from './pages/studies';
 import type { Page, Route } from './pages/page';
 import { getToken, setToken } from './token';
 
@@ -20,6 +22,9 @@ export function parseRoute(hash: string): Route {
   const query = new URLSearchParams(qs);
   const m = /^\/experiments\/(\d+)\/?$/.exec(path);
   if (m) return { name: 'experiment', id: Number(m[1]), query };
+  const st = /^\/studies\/(\d+)\/?$/.exec(path);
+  if (st) return { name: 'study', id: Number(st[1]), query };
+  if (/^\/studies\/?$/.test(path)) return { name: 'studies', query };
   if (/^\/compare\/?$/.test(path)) return { name: 'compare', query };
   if (/^\/paper\/?$/.test(path)) return { name: 'paper', query };
   if (/^\/notes\/?$/.test(path)) return { name: 'notes', query };
@@ -32,6 +37,8 @@ const PAGES: Record<Route['name'], Page> = {
   compare: comparePage,
   paper: paperPage,
   notes: notesPage,
+  studies: studiesPage,
+  study: studyPage,
 };
 
 function tokenBox(): HTMLElement {
@@ -63,6 +70,7 @@ function tokenBox(): HTMLElement {
 function shell(): { main: HTMLElement; nav: HTMLElement } {
   const nav = h('nav', { class: 'nav' },
     h('a', { href: '#/', 'data-route': 'experiments' }, 'Experiments'),
+    h('a', { href: '#/studies', 'data-route': 'studies' }, 'Studies'),
     h('a', { href: '#/compare', 'data-route': 'compare' }, 'Compare'),
     h('a', { href: '#/paper', 'data-route': 'paper' }, 'Paper'));
   const main = h('main', { id: 'main' });
@@ -84,7 +92,7 @@ function start(): void {
     cleanup?.();
     const r = parseRoute(location.hash);
     for (const a of nav.querySelectorAll<HTMLAnchorElement>('a'))
-      a.classList.toggle('active', a.dataset.route === (r.name === 'experiment' ? 'experiments' : r.name === 'notes' ? 'paper' : r.name));
+      a.classList.toggle('active', a.dataset.route === (r.name === 'experiment' ? 'experiments' : r.name === 'notes' ? 'paper' : r.name === 'study' ? 'studies' : r.name));
     const titles: Record<string, string> = { compare: 'Compare', paper: 'The paper', notes: 'Reproduction notes' };
     document.title = r.name === 'experiment' ? `Experiment ${r.id} · ALEC Lab` : titles[r.name] ? `${titles[r.name]} · ALEC Lab` : 'ALEC Lab';
     main.replaceChildren();

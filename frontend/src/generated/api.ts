@@ -264,6 +264,73 @@ export interface paths {
         patch?: never;
         trace?: never;
     };
+    "/api/studies": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        /**
+         * List Studies
+         * @description Studies, newest first, with their status and progress.
+         */
+        get: operations["list_studies_api_studies_get"];
+        put?: never;
+        /**
+         * Create Study
+         * @description Queue a study: one experiment per setting of the axes (grid or zip) and one per
+         *     baseline, each validated as `POST /api/experiments` validates one. A path the spec does
+         *     not have, or a value its field refuses, is a 422 naming the axis and the value.
+         */
+        post: operations["create_study_api_studies_post"];
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
+    "/api/studies/{study_id}": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        /**
+         * Get Study
+         * @description A study: status, progress and per setting each indicator's mean ± 95 % CI over trials
+         *     in the summary window, with the paper's verdict against the baseline.
+         */
+        get: operations["get_study_api_studies__study_id__get"];
+        put?: never;
+        post?: never;
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
+    "/api/studies/{study_id}/cancel": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        get?: never;
+        put?: never;
+        /**
+         * Cancel Study
+         * @description Cancel every experiment of the study that has not finished (finished ones are kept).
+         */
+        post: operations["cancel_study_api_studies__study_id__cancel_post"];
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
     "/api/presets": {
         parameters: {
             query?: never;
@@ -461,6 +528,23 @@ export type webhooks = Record<string, never>;
 export interface components {
     schemas: {
         /**
+         * Axis
+         * @description One varied field: a dotted path into the experiment spec and the values it takes.
+         */
+        Axis: {
+            /**
+             * Path
+             * @description A dotted field path into the ExperimentSpec, e.g. `controller.qnet.temperature` or
+             *     `world.energy.gain` (`trials`, `steps`, … are fields too).
+             */
+            path: string;
+            /**
+             * Values
+             * @description The values the field takes, in order (each validated by the field).
+             */
+            values: unknown[];
+        };
+        /**
          * BehaviourSpec
          * @description The three hand-designed behaviours (spec §4.2, all [DEFAULT D3]); the same for every
          *     controller. Speeds are Michel motor units (10 = 5 mm per step); thresholds act on the
@@ -550,6 +634,18 @@ export interface components {
             acceptable: number;
             /** Deficient */
             deficient: number;
+        };
+        /**
+         * Cell
+         * @description Mean ± 95 % CI half-width over trials of each trial's mean in the summary window.
+         */
+        Cell: {
+            /** Mean */
+            mean: number | null;
+            /** Ci95 */
+            ci95: number | null;
+            /** N */
+            n: number;
         };
         /**
          * CheckpointsPublic
@@ -2807,6 +2903,34 @@ export interface components {
             proximity_floor_noise: number;
         };
         /**
+         * SettingPublic
+         * @description One row of a study's table: a setting (or a baseline) and its experiment.
+         */
+        SettingPublic: {
+            /** Label */
+            label: string;
+            /** Values */
+            values: {
+                [key: string]: unknown;
+            };
+            /** Baseline */
+            baseline: string | null;
+            /** Experiment Id */
+            experiment_id: number | null;
+            /** Status */
+            status: string;
+            /** Progress */
+            progress: number;
+            /** Indicators */
+            indicators: {
+                [key: string]: components["schemas"]["Cell"];
+            };
+            /** Verdicts */
+            verdicts: {
+                [key: string]: string | null;
+            };
+        };
+        /**
          * SourceSpec
          * @description An energy source: a lamp boxed into a corner (spec §3.3, §3.5).
          */
@@ -2815,6 +2939,191 @@ export interface components {
             x: number;
             /** Y */
             y: number;
+        };
+        /**
+         * StudiesPublic
+         * @description A page of studies, newest first.
+         */
+        StudiesPublic: {
+            /** Data */
+            data: components["schemas"]["StudySummary"][];
+            /** Count */
+            count: number;
+            /** Limit */
+            limit: number;
+            /** Offset */
+            offset: number;
+        };
+        /**
+         * StudyCreate
+         * @description A study: the base experiment (as `POST /api/experiments` takes it), the axes varied over
+         *     it, and the baseline presets each setting is tested against.
+         * @example {
+         *       "axes": [
+         *         {
+         *           "path": "controller.qnet.temperature",
+         *           "values": [
+         *             0.05,
+         *             0.3
+         *           ]
+         *         }
+         *       ],
+         *       "baselines": [
+         *         "random"
+         *       ],
+         *       "name": "EBII temperature",
+         *       "period": 2000,
+         *       "preset": "ebii",
+         *       "steps": 4000,
+         *       "trials": 2
+         *     }
+         */
+        StudyCreate: {
+            /**
+             * Name
+             * @description A label (default: the preset or controller name).
+             */
+            name?: string | null;
+            /**
+             * Preset
+             * @description A controller preset name from `GET /api/presets`; give this or `controller`.
+             * @example ebii
+             * @example alec-ii
+             * @enum {unknown}
+             */
+            preset?: "random" | "ebii" | "eb" | "ebii-no-state" | "ebii-no-state-change" | "ebii-no-prediction" | "ebii-no-energy" | "ebii-no-welfare" | "ebii-no-activity" | "ebii-switch-no-state-change" | "ebii-switch-no-prediction" | "ebii-switch-no-energy-prediction" | "ebii-switch-no-activity-prediction" | "alec-i" | "alec-ii" | "alec-iii" | "only-emotional" | "only-cognitive" | "no-learning" | "lec" | "scripted" | "scripted-search";
+            /** @description A full controller spec (omitted fields take their defaults); give this or `preset`. */
+            controller?: components["schemas"]["ControllerSpec"] | null;
+            /**
+             * World
+             * @description A WorldSpec object or a world preset name (`GET /api/presets` lists them); default: the
+             *     calibrated reproduction world, 'gadanho2003v2'.
+             */
+            world?: components["schemas"]["WorldSpec"] | string | null;
+            /**
+             * Trials
+             * @description Independent trials (default 100).
+             */
+            trials?: number | null;
+            /**
+             * Steps
+             * @description Steps per trial (default 3,000,000).
+             */
+            steps?: number | null;
+            /**
+             * Period
+             * @description Steps per period; must divide `steps` and be a multiple of the world's distance window
+             *     (default 50,000).
+             */
+            period?: number | null;
+            /**
+             * Seed
+             * @description Root seed; trial i's seed derives from (seed, i) alone (default 0).
+             */
+            seed?: number | null;
+            /**
+             * Summary Steps
+             * @description Steps summarised by `/summary` at the end of each trial (default 500,000).
+             */
+            summary_steps?: number | null;
+            /**
+             * Axes
+             * @description The varied fields: a dotted path into the experiment spec and its values.
+             */
+            axes: components["schemas"]["Axis"][];
+            /**
+             * Mode
+             * @description 'grid': every combination of the axes' values; 'zip': their i-th values together.
+             * @default grid
+             * @enum {string}
+             */
+            mode: "grid" | "zip";
+            /**
+             * Baselines
+             * @description Controller presets run with the base's world and protocol; the first is the baseline
+             *     of every verdict.
+             */
+            baselines?: string[];
+            /**
+             * Summary Periods
+             * @description The summary window, the last k periods (default: the last `summary_steps`).
+             */
+            summary_periods?: number | null;
+            /**
+             * Permutations
+             * @description RANOVA permutations of each verdict.
+             * @default 10000
+             */
+            permutations: number;
+        };
+        /**
+         * StudyPublic
+         * @description A study with its status, progress and per-setting table.
+         */
+        StudyPublic: {
+            /** Id */
+            id: number;
+            /** Name */
+            name: string;
+            /**
+             * Status
+             * @enum {string}
+             */
+            status: "queued" | "running" | "completed" | "failed" | "cancelled";
+            /** Progress */
+            progress: number;
+            /**
+             * Created At
+             * Format: date-time
+             */
+            created_at: string;
+            /** Axes */
+            axes: string[];
+            /**
+             * Mode
+             * @enum {string}
+             */
+            mode: "grid" | "zip";
+            /** Baseline */
+            baseline: string | null;
+            /** Summary Periods */
+            summary_periods: number;
+            /** Indicators */
+            indicators: string[];
+            /** Experiments */
+            experiments: number[];
+            /** Settings */
+            settings: components["schemas"]["SettingPublic"][];
+            /** Spec */
+            spec: {
+                [key: string]: unknown;
+            };
+        };
+        /**
+         * StudySummary
+         * @description A study in the list.
+         */
+        StudySummary: {
+            /** Id */
+            id: number;
+            /** Name */
+            name: string;
+            /**
+             * Status
+             * @enum {string}
+             */
+            status: "queued" | "running" | "completed" | "failed" | "cancelled";
+            /** Progress */
+            progress: number;
+            /**
+             * Created At
+             * Format: date-time
+             */
+            created_at: string;
+            /** Axes */
+            axes: string[];
+            /** Settings */
+            settings: number;
         };
         /**
          * SummaryPublic
@@ -3999,13 +4308,13 @@ export interface operations {
                     "text/event-stream": {
                         /**
                          * Type
-                         * @description What happened.
+                         * @description What happened ('study': a study was created or cancelled; only on /api/events).
                          * @enum {string}
                          */
-                        type: "created" | "progress" | "deleted";
+                        type: "created" | "progress" | "deleted" | "study";
                         /**
                          * Id
-                         * @description Experiment id.
+                         * @description Experiment id (the study's id for 'study' events).
                          */
                         id: number;
                         /**
@@ -4062,6 +4371,218 @@ export interface operations {
                 };
                 content: {
                     "text/event-stream": components["schemas"]["Message"];
+                };
+            };
+            /** @description Validation Error */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["HTTPValidationError"];
+                };
+            };
+        };
+    };
+    list_studies_api_studies_get: {
+        parameters: {
+            query?: {
+                /** @description Page size. */
+                limit?: number;
+                /** @description Studies to skip. */
+                offset?: number;
+            };
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        requestBody?: never;
+        responses: {
+            /** @description Successful Response */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["StudiesPublic"];
+                };
+            };
+            /** @description Missing or invalid API token. */
+            401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description Validation Error */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["HTTPValidationError"];
+                };
+            };
+        };
+    };
+    create_study_api_studies_post: {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        requestBody: {
+            content: {
+                "application/json": components["schemas"]["StudyCreate"];
+            };
+        };
+        responses: {
+            /** @description Queued the study's experiments. */
+            201: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["StudyPublic"];
+                };
+            };
+            /** @description Missing or invalid API token. */
+            401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description The token's role does not allow this. */
+            403: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description The body exceeds ALEC_MAX_BODY_BYTES (imports: ALEC_MAX_IMPORT_BYTES). */
+            413: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description Invalid input; names the field. */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ValidationProblem"];
+                };
+            };
+        };
+    };
+    get_study_api_studies__study_id__get: {
+        parameters: {
+            query?: never;
+            header?: never;
+            path: {
+                /** @description Study id. */
+                study_id: number;
+            };
+            cookie?: never;
+        };
+        requestBody?: never;
+        responses: {
+            /** @description Successful Response */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["StudyPublic"];
+                };
+            };
+            /** @description Missing or invalid API token. */
+            401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description Not found. */
+            404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description Validation Error */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["HTTPValidationError"];
+                };
+            };
+        };
+    };
+    cancel_study_api_studies__study_id__cancel_post: {
+        parameters: {
+            query?: never;
+            header?: never;
+            path: {
+                /** @description Study id. */
+                study_id: number;
+            };
+            cookie?: never;
+        };
+        requestBody?: never;
+        responses: {
+            /** @description Successful Response */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["StudyPublic"];
+                };
+            };
+            /** @description Missing or invalid API token. */
+            401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description The token's role does not allow this. */
+            403: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
+                };
+            };
+            /** @description Not found. */
+            404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Message"];
                 };
             };
             /** @description Validation Error */
@@ -4236,13 +4757,13 @@ export interface operations {
                     "text/event-stream": {
                         /**
                          * Type
-                         * @description What happened.
+                         * @description What happened ('study': a study was created or cancelled; only on /api/events).
                          * @enum {string}
                          */
-                        type: "created" | "progress" | "deleted";
+                        type: "created" | "progress" | "deleted" | "study";
                         /**
                          * Id
-                         * @description Experiment id.
+                         * @description Experiment id (the study's id for 'study' events).
                          */
                         id: number;
                         /**

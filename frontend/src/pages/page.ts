@@ -1,5 +1,5 @@
 export interface Route {
-  name: 'experiments' | 'experiment' | 'compare' | 'paper' | 'notes';
+  name: 'experiments' | 'experiment' | 'compare' | 'paper' | 'notes' | 'studies' | 'study';
   id?: number;
   query: URLSearchParams;
 }

@@ -1,0 +1,179 @@
+// #/studies: the studies (sweeps); #/studies/ID: one study's table (one row per setting: axis
+// values, each indicator's mean ± 95 % CI, the verdict against the baseline, the experiment),
+// sortable by any column, and for a one-axis study each indicator against the axis value with
+// CI bars.
+import { api, type Study, type StudySetting } from '../api';
+import { card, clear, csvButton, h, statusBadge } from '../dom';
+import { indicatorRange, indicatorTitle } from '../paper';
+import { band } from '../stats';
+import type { Page } from './page';
+
+const SVG = 'http://www.w3.org/2000/svg';
+
+function fmt(x: number | null | undefined, digits = 3): string {
+  return x === null || x === undefined ? '—' : x.toPrecision(digits);
+}
+
+function valueText(v: unknown): string {
+  return typeof v === 'string' ? v : JSON.stringify(v);
+}
+
+export const studiesPage: Page = (root) => {
+  let alive = true;
+  const body = h('tbody');
+  root.append(
+    h('h1', null, 'Studies'),
+    h('p', { class: 'muted' }, 'A study varies fields of an experiment (', h('code', null, 'alec sweep'),
+      ' or POST /api/studies) and tests each setting against a baseline.'),
+    h('div', { class: 'table-wrap' }, h('table', { class: 'grid', id: 'studies' },
+      h('thead', null, h('tr', null, ...['id', 'name', 'axes', 'experiments', 'status', 'progress'].map((c) => h('th', null, c)))),
+      body)),
+  );
+  void api.listStudies().then((page) => {
+    if (!alive) return;
+    clear(body, page.data.map((s) => h('tr', { 'data-id': s.id },
+      h('td', null, String(s.id)),
+      h('td', null, h('a', { href: `#/studies/${s.id}` }, s.name)),
+      h('td', null, s.axes.join(', ')),
+      h('td', null, String(s.settings)),
+      h('td', null, statusBadge(s.status)),
+      h('td', null, `${Math.round(s.progress * 100)} %`))));
+    if (!page.data.length) clear(body, h('tr', null, h('td', { colspan: 6 }, 'No studies yet.')));
+  });
+  return () => { alive = false; };
+};
+
+interface Column {
+  key: string;
+  title: string;
+  value: (s: StudySetting) => number | string | null;
+  cell: (s: StudySetting) => Node | string;
+}
+
+function columns(study: Study): Column[] {
+  const cols: Column[] = [{ key: 'setting', title: 'setting', value: (s) => s.label, cell: (s) => s.label }];
+  for (const axis of study.axes) {
+    const v = (s: StudySetting) => (axis in s.values ? (s.values[axis] as number | string) : null);
+    cols.push({ key: axis, title: axis.split('.').pop() ?? axis, value: v, cell: (s) => (v(s) === null ? '—' : valueText(v(s))) });
+  }
+  for (const name of study.indicators) {
+    cols.push({
+      key: name, title: `${indicatorTitle(name)} ± CI`,
+      value: (s) => s.indicators[name]?.mean ?? null,
+      cell: (s) => {
+        const c = s.indicators[name];
+        return c ? `${fmt(c.mean)} ± ${fmt(c.ci95, 2)}` : '—';
+      },
+    });
+    cols.push({
+      key: `${name}:verdict`, title: 'verdict',
+      value: (s) => s.verdicts[name] ?? null,
+      cell: (s) => {
+        const v = s.verdicts[name];
+        return v ? h('span', { class: `verdict verdict-${v.replace(/ /g, '-')}` }, v) : s.baseline ? 'baseline' : '—';
+      },
+    });
+  }
+  cols.push({
+    key: 'experiment', title: 'experiment', value: (s) => s.experiment_id ?? null,
+    cell: (s) => (s.experiment_id ? h('a', { href: `#/experiments/${s.experiment_id}` }, `#${s.experiment_id}`) : '—'),
+  });
+  return cols;
+}
+
+function sortedTable(study: Study): HTMLElement {
+  const cols = columns(study);
+  let by = 'setting';
+  let dir = 1;
+  const body = h('tbody');
+  const head = h('tr');
+  const render = () => {
+    const col = cols.find((c) => c.key === by) ?? cols[0];
+    const rows = [...study.settings].sort((a, b) => {
+      const x = col.value(a), y = col.value(b);
+      if (x === y) return 0;
+      if (x === null) return 1;
+      if (y === null) return -1;
+      return (x < y ? -1 : 1) * dir;
+    });
+    clear(head, cols.map((c) => h('th', {
+      'data-key': c.key, class: 'sortable', title: c.key.endsWith(':verdict') ? `${c.key.split(':')[0]}: the paper's test (RANOVA + §5.3) against the baseline` : null, 'aria-sort': c.key === by ? (dir > 0 ? 'ascending' : 'descending') : null,
+      onclick: () => { dir = by === c.key ? -dir : 1; by = c.key; render(); },
+    }, c.title + (c.key === by ? (dir > 0 ? ' ▲' : ' ▼') : ''))));
+    clear(body, rows.map((s) => h('tr', { 'data-label': s.label }, cols.map((c) => h('td', { 'data-key': c.key }, c.cell(s))))));
+  };
+  render();
+  return h('div', { class: 'table-wrap' }, h('table', { class: 'grid compact', id: 'study-table' }, h('thead', null, head), body));
+}
+
+/** Each indicator against a numeric axis value: mean with its 95 % CI bar, one small plot each. */
+function axisPlots(study: Study): HTMLElement | null {
+  if (study.axes.length !== 1) return null;
+  const axis = study.axes[0];
+  const points = study.settings.filter((s) => typeof s.values[axis] === 'number');
+  if (!points.length) return null;
+  const wrap = h('div', { class: 'study-plots', id: 'study-plots' });
+  for (const name of study.indicators) {
+    const pts = points
+      .map((s) => ({ x: s.values[axis] as number, c: s.indicators[name] }))
+      .filter((p) => p.c && p.c.mean !== null)
+      .sort((a, b) => a.x - b.x);
+    if (!pts.length) continue;
+    const W = 320, H = 200, L = 50, R = 10, T = 26, B = 30, PAD = 16;
+    const xs = pts.map((p) => p.x);
+    const means = pts.map((p) => p.c!.mean ?? 0);
+    const edges = band(means, pts.map((p) => p.c!.ci95 ?? 0), indicatorRange(name));
+    const lo = edges.lower.map((v, i) => v ?? means[i]);
+    const hi = edges.upper.map((v, i) => v ?? means[i]);
+    const [x0, x1] = [Math.min(...xs), Math.max(...xs)];
+    let [y0, y1] = [Math.min(...lo), Math.max(...hi)];
+    if (y0 === y1) { y0 -= 1; y1 += 1; }
+    const sx = (x: number) => (x1 === x0 ? (L + W - R) / 2 : L + PAD + ((x - x0) / (x1 - x0)) * (W - L - R - 2 * PAD));
+    const sy = (y: number) => T + (1 - (y - y0) / (y1 - y0)) * (H - T - B);
+    const svg = document.createElementNS(SVG, 'svg');
+    svg.setAttribute('viewBox', `0 0 ${W} ${H}`);
+    svg.setAttribute('width', String(W));
+    svg.setAttribute('height', String(H));
+    svg.dataset.indicator = name;
+    const add = (tag: string, attrs: Record<string, string | number>, text?: string) => {
+      const el = document.createElementNS(SVG, tag);
+      for (const [k, v] of Object.entries(attrs)) el.setAttribute(k, String(v));
+      if (text !== undefined) el.textContent = text;
+      svg.appendChild(el);
+      return el;
+    };
+    add('text', { x: W / 2, y: 14, 'text-anchor': 'middle', class: 'plot-title' }, `${indicatorTitle(name)} vs ${axis.split('.').pop()}`);
+    add('line', { x1: L, y1: H - B, x2: W - R, y2: H - B, stroke: '#888' });
+    add('line', { x1: L, y1: T, x2: L, y2: H - B, stroke: '#888' });
+    add('text', { x: L - 4, y: sy(y1) + 4, 'text-anchor': 'end', 'font-size': 10 }, fmt(y1, 2));
+    add('text', { x: L - 4, y: sy(y0), 'text-anchor': 'end', 'font-size': 10 }, fmt(y0, 2));
+    add('polyline', { points: pts.map((p) => `${sx(p.x)},${sy(p.c!.mean ?? 0)}`).join(' '), fill: 'none', stroke: '#3a7bd5', 'stroke-width': 1.5, class: 'series' });
+    pts.forEach((p, i) => {
+      const x = sx(p.x);
+      add('line', { x1: x, y1: sy(lo[i]), x2: x, y2: sy(hi[i]), stroke: '#3a7bd5', class: 'ci-bar' });
+      add('circle', { cx: x, cy: sy(p.c!.mean ?? 0), r: 3, fill: '#3a7bd5', class: 'point', 'data-x': p.x, 'data-mean': p.c!.mean ?? '' });
+      add('text', { x, y: H - B + 14, 'text-anchor': 'middle', 'font-size': 10 }, valueText(p.x));
+    });
+    wrap.appendChild(svg);
+  }
+  return wrap;
+}
+
+export const studyPage: Page = (root, route) => {
+  let alive = true;
+  const id = route.id ?? 0;
+  const box = h('div', null, h('p', { class: 'muted' }, 'Loading…'));
+  root.append(box);
+  void api.getStudy(id).then((study) => {
+    if (!alive) return;
+    clear(box,
+      h('h1', null, study.name, ' ', statusBadge(study.status)),
+      h('p', { class: 'muted', id: 'study-meta' },
+        `${study.settings.length} experiments · ${study.mode} over ${study.axes.join(', ')} · `,
+        `summary: last ${study.summary_periods} period(s) · verdicts vs ${study.baseline ?? 'no baseline'} · `,
+        `${Math.round(study.progress * 100)} % done`),
+      card('Settings', sortedTable(study), [csvButton(`study-${study.id}.csv`, () => box.querySelector('#study-table'))]),
+      axisPlots(study));
+  }).catch((e: Error) => { if (alive) clear(box, h('p', { class: 'error' }, e.message)); });
+  return () => { alive = false; };
+};

@@ -1,0 +1,102 @@
+// Issue 15's dashboard half in Debian's headless Chromium against a real `alec serve`: a study
+// (EBII at two temperatures + the random baseline) submitted over the API, then the Studies list
+// and the study page — its table's visible rows and columns, sorting by a column, the link to
+// each experiment, and one plot per indicator with a point and a CI bar per temperature.
+// Screenshots: $ALEC_SCREENSHOTS/issue15-studies.png and issue15-study.png. Exit 0 = pass.
+import { mkdirSync } from 'node:fs';
+import { join, resolve } from 'node:path';
+import { apiJson, dashboardOrigin, launch, repoDir, waitDone } from './lib.mjs';
+
+const API = process.env.ALEC_URL;
+const TOKEN = process.env.ALEC_TOKEN;
+if (!API || !TOKEN) {
+  console.error('set ALEC_URL (a running `alec serve`) and ALEC_TOKEN (a submit token)');
+  process.exit(2);
+}
+const SHOTS = resolve(repoDir, process.env.ALEC_SCREENSHOTS ?? 'artifacts/screenshots');
+mkdirSync(SHOTS, { recursive: true });
+const failures = [];
+function check(ok, what) {
+  console.log(ok ? 'ok  ' : 'FAIL', what);
+  if (!ok) failures.push(what);
+}
+
+const study = await apiJson(API, '/api/studies', {
+  method: 'POST',
+  token: TOKEN,
+  body: {
+    name: 'EBII temperature', preset: 'ebii', trials: 2, steps: 4000, period: 2000, seed: 1,
+    axes: [{ path: 'controller.qnet.temperature', values: [0.3, 0.05] }],
+    baselines: ['random'], permutations: 200,
+  },
+});
+await waitDone(API, study.experiments, 300_000);
+const done = await apiJson(API, `/api/studies/${study.id}`);
+check(done.status === 'completed', `study completed (${done.status})`);
+
+const browser = await launch();
+const dash = await dashboardOrigin(API);
+const page = await browser.context.newPage();
+const errors = [];
+page.on('pageerror', (e) => errors.push(`pageerror: ${e.message}`));
+try {
+  await page.goto(`${dash.url}/#/studies`);
+  await page.waitForSelector('#studies tbody tr[data-id]');
+  const listed = await page.$$eval('#studies tbody tr', (rows) => rows.map((r) => [...r.cells].map((c) => c.textContent.trim())));
+  check(listed.length === 1 && listed[0][1] === 'EBII temperature' && listed[0][3] === '3' && listed[0][4] === 'completed',
+    `studies list shows the study: ${JSON.stringify(listed)}`);
+  await page.screenshot({ path: join(SHOTS, 'issue15-studies.png'), fullPage: true });
+
+  await page.click('#studies a');
+  await page.waitForSelector('#study-table tbody tr');
+  const table = () => page.$$eval('#study-table', ([t]) => ({
+    head: [...t.tHead.rows[0].cells].map((c) => c.dataset.key),
+    rows: [...t.tBodies[0].rows].filter((r) => r.offsetParent !== null).map((r) => Object.fromEntries([...r.cells].map((c) => [c.dataset.key, c.textContent.trim()]))),
+  }));
+  const t = await table();
+  check(JSON.stringify(t.head.slice(0, 2)) === '["setting","controller.qnet.temperature"]', `columns start with setting, axis: ${t.head.slice(0, 3)}`);
+  for (const name of ['energy', 'collisions', 'distance']) check(t.head.includes(name) && t.head.includes(`${name}:verdict`), `columns for ${name} and its verdict`);
+  check(t.head.at(-1) === 'experiment', 'last column links the experiment');
+  check(t.rows.length === 3, `3 visible rows (${t.rows.length})`);
+  const byLabel = Object.fromEntries(t.rows.map((r) => [r.setting, r]));
+  for (const s of done.settings) {
+    const row = byLabel[s.label];
+    const cell = s.indicators.energy;
+    const want = `${cell.mean.toPrecision(3)} ± ${cell.ci95.toPrecision(2)}`;
+    check(row && row.energy === want, `${s.label}: energy ${row?.energy} = API's ${want}`);
+    check(row && row.experiment === `#${s.experiment_id}`, `${s.label}: links experiment ${s.experiment_id}`);
+    const verdict = s.baseline ? 'baseline' : s.verdicts.energy;
+    check(row && row['energy:verdict'] === verdict, `${s.label}: verdict ${row?.['energy:verdict']} = ${verdict}`);
+  }
+  check(t.rows.map((r) => r.setting).join('|') === 'ebii temperature=0.05|ebii temperature=0.3|random', `sorted by setting: ${t.rows.map((r) => r.setting)}`);
+  await page.click('#study-table th[data-key="controller.qnet.temperature"]');
+  const byT = (await table()).rows.map((r) => r['controller.qnet.temperature']);
+  check(JSON.stringify(byT) === '["0.05","0.3","—"]', `sorted by temperature: ${byT}`);
+  await page.click('#study-table th[data-key="controller.qnet.temperature"]');
+  const byTdesc = (await table()).rows.map((r) => r['controller.qnet.temperature']);
+  check(JSON.stringify(byTdesc) === '["0.3","0.05","—"]', `sorted by temperature, descending: ${byTdesc}`);
+
+  const plots = await page.$$eval('#study-plots svg', (svgs) => svgs.map((s) => ({
+    indicator: s.dataset.indicator,
+    points: [...s.querySelectorAll('circle.point')].map((c) => [Number(c.dataset.x), Number(c.dataset.mean)]),
+    bars: s.querySelectorAll('line.ci-bar').length,
+    series: s.querySelectorAll('polyline.series').length,
+  })));
+  check(plots.length === done.indicators.length, `one plot per indicator (${plots.map((p) => p.indicator)})`);
+  for (const p of plots) {
+    const want = done.settings.filter((s) => !s.baseline).map((s) => [s.values['controller.qnet.temperature'], s.indicators[p.indicator].mean]).sort((a, b) => a[0] - b[0]);
+    check(JSON.stringify(p.points) === JSON.stringify(want) && p.bars === 2 && p.series === 1, `${p.indicator}: points ${JSON.stringify(p.points)} with 2 CI bars`);
+  }
+  await page.screenshot({ path: join(SHOTS, 'issue15-study.png'), fullPage: true });
+  await page.click('#study-table td[data-key="experiment"] a');
+  await page.waitForFunction(() => /#\/experiments\/\d+$/.test(location.hash));
+  check(true, `experiment link opens ${await page.evaluate(() => location.hash)}`);
+} finally {
+  await browser.close();
+  await dash.close();
+}
+check(errors.length === 0, `no page errors ${errors.join('; ')}`);
+if (failures.length) {
+  console.error(`${failures.length} failure(s):\n  ${failures.join('\n  ')}`);
+  process.exit(1);
+}
