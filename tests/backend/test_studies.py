@@ -138,3 +138,26 @@ def test_cancel_cancels_its_experiments(paused_api: Api) -> None:
     for i in study["experiments"]:
         assert paused_api.client.get(f"/api/experiments/{i}").json()["status"] == "cancelled"
     assert paused_api.client.get("/api/studies/999").status_code == 404
+
+
+def test_event_stream_announces_the_study_and_its_experiments(paused_api: Api) -> None:
+    import threading
+
+    events: list[dict[str, Any]] = []
+    timer = threading.Timer(0.3, lambda: _post(paused_api, STUDY))
+    timer.start()
+    try:
+        with paused_api.client.stream("GET", "/api/events") as r:
+            for line in r.iter_lines():
+                if line.startswith("data:"):
+                    events.append(json.loads(line[5:]))
+                    if events[-1]["type"] == "study":
+                        break
+    finally:
+        timer.join()
+    assert [(e["type"], e["id"]) for e in events] == [
+        ("created", 1),
+        ("created", 2),
+        ("created", 3),
+        ("study", 1),
+    ]
