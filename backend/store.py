@@ -828,7 +828,11 @@ class Store:
             code_version=row.code_version,
             members=tuple(
                 StudyMemberRecord(
-                    m.position, m.experiment_id, m.label, json.loads(m.axis_values), m.baseline
+                    label=m.label,
+                    values=json.loads(m.axis_values),
+                    baseline=m.baseline,
+                    position=m.position,
+                    experiment_id=m.experiment_id,
                 )
                 for m in members
             ),
@@ -836,25 +840,30 @@ class Store:
 
 
 @dataclass(frozen=True)
-class NewMember:
+class MemberInfo:
+    """What a study says of one of its experiments."""
+
+    label: str
+    values: Mapping[str, Any]
+    """Axis path → value (empty for a baseline)."""
+    baseline: str | None
+    """The preset name when it is a baseline."""
+
+
+@dataclass(frozen=True)
+class NewMember(MemberInfo):
     """One experiment of a study to insert."""
 
     spec: ExperimentSpec
     name: str
     preset: str | None
-    label: str
-    values: Mapping[str, Any]
-    baseline: str | None
 
 
 @dataclass(frozen=True)
-class StudyMemberRecord:
+class StudyMemberRecord(MemberInfo):
     position: int
     experiment_id: int | None
     """None once the experiment was deleted."""
-    label: str
-    values: dict[str, Any]
-    baseline: str | None
 
 
 @dataclass(frozen=True)

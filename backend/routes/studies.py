@@ -93,8 +93,8 @@ class SettingPublic(BaseModel):
     both have completed."""
 
 
-class StudyPublic(BaseModel):
-    """A study with its status, progress and per-setting table."""
+class StudyHead(BaseModel):
+    """What the list and the study page both say of a study."""
 
     id: int
     name: str
@@ -104,6 +104,11 @@ class StudyPublic(BaseModel):
     created_at: datetime
     axes: list[str]
     """The varied paths, in order."""
+
+
+class StudyPublic(StudyHead):
+    """A study with its status, progress and per-setting table."""
+
     mode: Literal["grid", "zip"]
     baseline: str | None
     """The baseline of the verdicts."""
@@ -117,15 +122,9 @@ class StudyPublic(BaseModel):
     """The StudySpec."""
 
 
-class StudySummary(BaseModel):
+class StudySummary(StudyHead):
     """A study in the list."""
 
-    id: int
-    name: str
-    status: StudyStatus
-    progress: float
-    created_at: datetime
-    axes: list[str]
     settings: int
     """Experiments (settings and baselines)."""
 
@@ -190,6 +189,18 @@ def _progress(exps: list[ExperimentRecord | None]) -> float:
     return min(1.0, sum(e.periods_done for e in live) / total) if total else 0.0
 
 
+def _head(study: StudyRecord, exps: list[ExperimentRecord | None]) -> dict[str, Any]:
+    """The StudyHead fields."""
+    return {
+        "id": study.id,
+        "name": study.name,
+        "status": _status(study, exps),
+        "progress": _progress(exps),
+        "created_at": study.created_at,
+        "axes": [a["path"] for a in study.spec_json.get("axes", [])],
+    }
+
+
 def _experiments(store: Store, study: StudyRecord) -> list[ExperimentRecord | None]:
     ids = [m.experiment_id for m in study.members if m.experiment_id is not None]
     by_id = store.experiments_by_id(ids)
@@ -218,12 +229,7 @@ def _public(store: Store, cache: Any, study: StudyRecord) -> StudyPublic:
     ]
     rows = table(spec, members, [_curves(store, e) for e in exps])
     out = StudyPublic(
-        id=study.id,
-        name=study.name,
-        status=_status(study, exps),
-        progress=_progress(exps),
-        created_at=study.created_at,
-        axes=[a.path for a in spec.axes],
+        **_head(study, exps),
         mode=spec.mode,
         baseline=spec.baselines[0] if spec.baselines else None,
         summary_periods=spec.window(),
@@ -292,20 +298,10 @@ def list_studies(
 ) -> StudiesPublic:
     """Studies, newest first, with their status and progress."""
     studies, total = store.list_studies(limit=limit, offset=offset)
-    data = []
-    for st in studies:
-        exps = _experiments(store, st)
-        data.append(
-            StudySummary(
-                id=st.id,
-                name=st.name,
-                status=_status(st, exps),
-                progress=_progress(exps),
-                created_at=st.created_at,
-                axes=[a["path"] for a in st.spec_json.get("axes", [])],
-                settings=len(st.members),
-            )
-        )
+    data = [
+        StudySummary(**_head(st, _experiments(store, st)), settings=len(st.members))
+        for st in studies
+    ]
     return StudiesPublic(data=data, count=total, limit=limit, offset=offset)
 
 

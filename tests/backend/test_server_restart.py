@@ -80,8 +80,9 @@ def kill_group(proc: subprocess.Popen[bytes]) -> None:
     proc.wait(timeout=30)
 
 
-@pytest.mark.slow
-def test_server_killed_and_restarted_completes_with_the_same_results(tmp_path: Path) -> None:
+def service_env(tmp_path: Path) -> tuple[dict[str, str], str, str, Path]:
+    """`alec serve`'s environment on a fresh SQLite file (2 workers, batches of one trial), a
+    submit token for it, its base URL and its log file."""
     port = free_port()
     env = {
         **os.environ,
@@ -92,8 +93,13 @@ def test_server_killed_and_restarted_completes_with_the_same_results(tmp_path: P
         "ALEC_LIVE": "false",  # the viser child is tested in tests/live
     }
     token = cli("token", "create", "--role", "submit", env=env).stdout.strip().splitlines()[-1]
+    return env, token, f"http://127.0.0.1:{port}", tmp_path / "serve.log"
+
+
+@pytest.mark.slow
+def test_server_killed_and_restarted_completes_with_the_same_results(tmp_path: Path) -> None:
+    env, token, base, log = service_env(tmp_path)
     assert token.startswith("alec_") and " " not in token
-    base, log = f"http://127.0.0.1:{port}", tmp_path / "serve.log"
     proc = serve(env, log)
     try:
         wait_healthy(base, proc)

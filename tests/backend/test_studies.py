@@ -161,3 +161,29 @@ def test_event_stream_announces_the_study_and_its_experiments(paused_api: Api) -
         ("created", 3),
         ("study", 1),
     ]
+
+
+def test_study_events_stay_off_the_experiment_streams(paused_api: Api) -> None:
+    """Study 1's event is not experiment 1's: an experiment's stream carries only its own."""
+    import threading
+
+    first = paused_api.create({"preset": "random", **TINY})
+
+    def then() -> None:
+        _post(paused_api, STUDY)  # study 1, experiments 2-4
+        paused_api.client.post(f"/api/experiments/{first['id']}/cancel", headers=paused_api.submit)
+
+    timer = threading.Timer(0.3, then)
+    timer.start()
+    try:
+        with paused_api.client.stream("GET", f"/api/experiments/{first['id']}/events") as r:
+            seen: list[dict[str, Any]] = []
+            for line in r.iter_lines():
+                if line.startswith("data:"):
+                    seen.append(json.loads(line[5:]))
+                    if seen[-1]["status"] == "cancelled":
+                        break
+    finally:
+        timer.join()
+    assert [e["type"] for e in seen if e["type"] != "progress"] == []
+    assert {e["id"] for e in seen} == {first["id"]}

@@ -4,7 +4,6 @@ a second study, cancelled after the restart, cancels every one of its experiment
 
 from __future__ import annotations
 
-import os
 import time
 from pathlib import Path
 
@@ -12,7 +11,7 @@ import httpx
 import pytest
 
 from tests.backend.test_dispatch import reference
-from tests.backend.test_server_restart import cli, free_port, kill_group, serve, wait_healthy
+from tests.backend.test_server_restart import kill_group, serve, service_env, wait_healthy
 
 STUDY = {
     "name": "resumed",
@@ -28,18 +27,8 @@ STUDY = {
 
 @pytest.mark.slow
 def test_study_resumes_after_a_kill_and_cancels_after_a_restart(tmp_path: Path) -> None:
-    port = free_port()
-    env = {
-        **os.environ,
-        "ALEC_DATABASE_URL": f"sqlite:///{tmp_path / 'alec.db'}",
-        "ALEC_PORT": str(port),
-        "ALEC_WORKERS": "2",
-        "ALEC_BATCH_SIZE": "1",
-        "ALEC_LIVE": "false",
-    }
-    token = cli("token", "create", "--role", "submit", env=env).stdout.strip().splitlines()[-1]
+    env, token, base, log = service_env(tmp_path)
     auth = {"Authorization": f"Bearer {token}"}
-    base, log = f"http://127.0.0.1:{port}", tmp_path / "serve.log"
     proc = serve(env, log)
     try:
         wait_healthy(base, proc)

@@ -8,31 +8,18 @@
 // (canvas pixels) from at most one point per period, toggles the individual trials, browses a
 // rule set, compares the two experiments and exports a PNG and a CSV. Screenshots of every page
 // go to $ALEC_SCREENSHOTS (default artifacts/screenshots). Exit status 0 = pass.
-import { mkdirSync, readFileSync } from 'node:fs';
-import { join, resolve } from 'node:path';
-import { chartInk, dashboardOrigin, launch, presetColour, repoDir, waitRender } from './lib.mjs';
+import { readFileSync } from 'node:fs';
+import { join } from 'node:path';
+import { chartInk, checks, dashboardOrigin, launch, presetColour, scriptEnv, waitRender } from './lib.mjs';
 
-const API = process.env.ALEC_URL;
-const TOKEN = process.env.ALEC_TOKEN;
-if (!API || !TOKEN) {
-  console.error('set ALEC_URL (a running `alec serve`) and ALEC_TOKEN (a submit token)');
-  process.exit(2);
-}
-const SHOTS = resolve(repoDir, process.env.ALEC_SCREENSHOTS ?? 'artifacts/screenshots');
-mkdirSync(SHOTS, { recursive: true });
+const { API, TOKEN, SHOTS } = scriptEnv();
 const PROTOCOL = { trials: '2', steps: '2000', period: '500' };
 const MAX_POINTS = 60;
 const GREY = presetColour('random'); // lab/report.py's colours
 const RED = presetColour('alec-ii');
 const INDICATORS = ['reinforcement', 'energy', 'distance', 'collisions'];
 
-const t0 = Date.now();
-const log = (...a) => console.log(`[${((Date.now() - t0) / 1000).toFixed(1).padStart(5)} s]`, ...a);
-const failures = [];
-function check(ok, what) {
-  log(ok ? 'ok  ' : 'FAIL', what);
-  if (!ok) failures.push(what);
-}
+const { log, check, failures } = checks();
 
 const browser = await launch();
 const dash = await dashboardOrigin(API);

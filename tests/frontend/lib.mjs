@@ -3,7 +3,7 @@
 // and small helpers around the REST API.
 import { createRequire } from 'node:module';
 import { createServer, request as httpRequest } from 'node:http';
-import { existsSync, mkdtempSync, readFileSync, rmSync, statSync } from 'node:fs';
+import { existsSync, mkdirSync, mkdtempSync, readFileSync, rmSync, statSync } from 'node:fs';
 import { tmpdir } from 'node:os';
 import { dirname, extname, join, normalize, resolve } from 'node:path';
 import { fileURLToPath } from 'node:url';
@@ -11,6 +11,35 @@ import { fileURLToPath } from 'node:url';
 export const repoDir = resolve(dirname(fileURLToPath(import.meta.url)), '..', '..');
 export const frontendDir = join(repoDir, 'frontend');
 export const distDir = join(frontendDir, 'dist');
+
+/**
+ * What a browser script is given: $ALEC_URL (a running `alec serve`), $ALEC_TOKEN (a submit
+ * token) and $ALEC_SCREENSHOTS (made if missing; default artifacts/screenshots). Without the
+ * first two it prints `usage` and exits with 2.
+ */
+export function scriptEnv(usage = 'set ALEC_URL (a running `alec serve`) and ALEC_TOKEN (a submit token)') {
+  const api = process.env.ALEC_URL;
+  const token = process.env.ALEC_TOKEN;
+  if (!api || !token) {
+    console.error(usage);
+    process.exit(2);
+  }
+  const shots = resolve(repoDir, process.env.ALEC_SCREENSHOTS ?? 'artifacts/screenshots');
+  mkdirSync(shots, { recursive: true });
+  return { API: api, TOKEN: token, SHOTS: shots };
+}
+
+/** A timestamped `log`, and `check(ok, what)` that logs ok/FAIL and collects the `failures`. */
+export function checks() {
+  const t0 = Date.now();
+  const log = (...a) => console.log(`[${((Date.now() - t0) / 1000).toFixed(1).padStart(5)} s]`, ...a);
+  const failures = [];
+  const check = (ok, what) => {
+    log(ok ? 'ok  ' : 'FAIL', what);
+    if (!ok) failures.push(what);
+  };
+  return { log, check, failures };
+}
 
 // playwright-core lives in frontend/node_modules (pinned in frontend/package-lock.json).
 const require = createRequire(join(frontendDir, 'package.json'));

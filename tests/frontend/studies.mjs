@@ -1,25 +1,14 @@
 // Issue 15's dashboard half in Debian's headless Chromium against a real `alec serve`: a study
 // (EBII at two temperatures + the random baseline) submitted over the API, then the Studies list
 // and the study page — its table's visible rows and columns, sorting by a column, the link to
-// each experiment, and one plot per indicator with a point and a CI bar per temperature.
-// Screenshots: $ALEC_SCREENSHOTS/issue15-studies.png and issue15-study.png. Exit 0 = pass.
-import { mkdirSync } from 'node:fs';
-import { join, resolve } from 'node:path';
-import { apiJson, dashboardOrigin, launch, repoDir, waitDone } from './lib.mjs';
+// each experiment, and one plot per indicator with a point and a CI bar per temperature; then a
+// two-axis study's heat maps. Screenshots: $ALEC_SCREENSHOTS/issue15-studies.png,
+// issue15-study.png and issue15-study-heatmap.png. Exit 0 = pass.
+import { join } from 'node:path';
+import { apiJson, checks, dashboardOrigin, launch, scriptEnv, waitDone } from './lib.mjs';
 
-const API = process.env.ALEC_URL;
-const TOKEN = process.env.ALEC_TOKEN;
-if (!API || !TOKEN) {
-  console.error('set ALEC_URL (a running `alec serve`) and ALEC_TOKEN (a submit token)');
-  process.exit(2);
-}
-const SHOTS = resolve(repoDir, process.env.ALEC_SCREENSHOTS ?? 'artifacts/screenshots');
-mkdirSync(SHOTS, { recursive: true });
-const failures = [];
-function check(ok, what) {
-  console.log(ok ? 'ok  ' : 'FAIL', what);
-  if (!ok) failures.push(what);
-}
+const { API, TOKEN, SHOTS } = scriptEnv();
+const { check, failures } = checks();
 
 const study = await apiJson(API, '/api/studies', {
   method: 'POST',
@@ -91,6 +80,38 @@ try {
   await page.click('#study-table td[data-key="experiment"] a');
   await page.waitForFunction(() => /#\/experiments\/\d+$/.test(location.hash));
   check(true, `experiment link opens ${await page.evaluate(() => location.hash)}`);
+
+  // A two-axis study: one heat map per indicator, a cell per setting with its mean.
+  const grid = await apiJson(API, '/api/studies', {
+    method: 'POST',
+    token: TOKEN,
+    body: {
+      name: 'EBII T × lr', preset: 'ebii', trials: 2, steps: 2000, period: 1000, seed: 2,
+      axes: [{ path: 'controller.qnet.temperature', values: [0.05, 0.3] }, { path: 'controller.qnet.learning_rate', values: [0.01, 0.1] }],
+      permutations: 100,
+    },
+  });
+  await waitDone(API, grid.experiments, 300_000);
+  const gridDone = await apiJson(API, `/api/studies/${grid.id}`);
+  await page.goto(`${dash.url}/#/studies/${grid.id}`);
+  await page.waitForSelector('#study-heatmaps svg');
+  check((await page.$$('#study-plots')).length === 0, 'no line plots for two axes');
+  const heads = await page.$$eval('#study-table th', (ths) => ths.map((t) => t.dataset.key));
+  check(!heads.some((k) => k.endsWith(':verdict')), `no verdict columns without a baseline (${heads})`);
+  const maps = await page.$$eval('#study-heatmaps svg', (svgs) => svgs.map((s) => ({
+    indicator: s.dataset.indicator,
+    cells: [...s.querySelectorAll('rect.heat-cell')].map((r) => [r.dataset.x, r.dataset.y, Number(r.dataset.mean)]),
+  })));
+  check(maps.length === gridDone.indicators.length, `one heat map per indicator (${maps.map((m) => m.indicator)})`);
+  for (const m of maps) {
+    const want = gridDone.settings.map((s) => [String(s.values['controller.qnet.temperature']), String(s.values['controller.qnet.learning_rate']), s.indicators[m.indicator].mean]);
+    const key = (c) => `${c[0]}|${c[1]}`;
+    const got = Object.fromEntries(m.cells.map((c) => [key(c), c[2]]));
+    check(m.cells.length === 4 && want.every((w) => got[key(w)] === w[2]), `${m.indicator}: 4 cells with the API's means ${JSON.stringify(m.cells)}`);
+  }
+  const rows = await page.$$eval('#study-table tbody tr', (rs) => rs.length);
+  check(rows === 4, `4 rows in the two-axis table (${rows})`);
+  await page.screenshot({ path: join(SHOTS, 'issue15-study-heatmap.png'), fullPage: true });
 } finally {
   await browser.close();
   await dash.close();

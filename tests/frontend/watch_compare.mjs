@@ -8,28 +8,15 @@
 // browser makes to anything but loopback is blocked and counted (the service must work
 // offline). Each check reads what the page shows. Screenshots of every page at 1280×800 and
 // 1920×1080 go to $ALEC_SCREENSHOTS (default artifacts/screenshots). Exit status 0 = pass.
-import { mkdirSync, readFileSync } from 'node:fs';
-import { join, resolve } from 'node:path';
-import { apiJson, chartInk, dashboardOrigin, launch, repoDir, waitDone, waitRender } from './lib.mjs';
+import { readFileSync } from 'node:fs';
+import { join } from 'node:path';
+import { apiJson, chartInk, checks, dashboardOrigin, launch, repoDir, scriptEnv, waitDone, waitRender } from './lib.mjs';
 
-const API = process.env.ALEC_URL;
-const TOKEN = process.env.ALEC_TOKEN;
-if (!API || !TOKEN) {
-  console.error('set ALEC_URL (a running `alec serve` with the reproduction imported) and ALEC_TOKEN');
-  process.exit(2);
-}
-const SHOTS = resolve(repoDir, process.env.ALEC_SCREENSHOTS ?? 'artifacts/screenshots');
-mkdirSync(SHOTS, { recursive: true });
+const { API, TOKEN, SHOTS } = scriptEnv('set ALEC_URL (a running `alec serve` with the reproduction imported) and ALEC_TOKEN');
 const SIZES = [[1280, 800], [1920, 1080]];
 const RANGES = JSON.parse(readFileSync(join(repoDir, 'frontend', 'src', 'generated', 'paper.json'), 'utf8')).indicator_ranges;
 
-const t0 = Date.now();
-const log = (...a) => console.log(`[${((Date.now() - t0) / 1000).toFixed(1).padStart(5)} s]`, ...a);
-const failures = [];
-function check(ok, what) {
-  log(ok ? 'ok  ' : 'FAIL', what);
-  if (!ok) failures.push(what);
-}
+const { log, check, failures } = checks();
 
 const browser = await launch();
 const dash = await dashboardOrigin(API);

@@ -1,7 +1,7 @@
 // #/studies: the studies (sweeps); #/studies/ID: one study's table (one row per setting: axis
 // values, each indicator's mean ± 95 % CI, the verdict against the baseline, the experiment),
-// sortable by any column, and for a one-axis study each indicator against the axis value with
-// CI bars.
+// sortable by any column; for a one-axis study each indicator against the axis value with CI
+// bars, for a two-axis study a heat map per indicator.
 import { api, type Study, type StudySetting } from '../api';
 import { card, clear, csvButton, h, statusBadge } from '../dom';
 import { indicatorRange, indicatorTitle } from '../paper';
@@ -65,7 +65,7 @@ function columns(study: Study): Column[] {
         return c ? `${fmt(c.mean)} ± ${fmt(c.ci95, 2)}` : '—';
       },
     });
-    cols.push({
+    if (study.baseline) cols.push({
       key: `${name}:verdict`, title: 'verdict',
       value: (s) => s.verdicts[name] ?? null,
       cell: (s) => {
@@ -159,6 +159,60 @@ function axisPlots(study: Study): HTMLElement | null {
   return wrap;
 }
 
+/** For a two-axis study, one heat map per indicator: the first axis across, the second down,
+ * each cell the setting's mean (shaded from the lowest to the highest) with its CI. */
+function heatMaps(study: Study): HTMLElement | null {
+  if (study.axes.length !== 2) return null;
+  const [ax, ay] = study.axes;
+  const settings = study.settings.filter((s) => !s.baseline);
+  const distinct = (axis: string) => {
+    const seen = new Map<string, unknown>();
+    for (const s of settings) seen.set(valueText(s.values[axis]), s.values[axis]);
+    return [...seen.entries()].sort(([, a], [, b]) => (typeof a === 'number' && typeof b === 'number' ? a - b : String(a) < String(b) ? -1 : 1)).map(([k]) => k);
+  };
+  const xs = distinct(ax), ys = distinct(ay);
+  const wrap = h('div', { class: 'study-plots', id: 'study-heatmaps' });
+  for (const name of study.indicators) {
+    const cell = (x: string, y: string) => settings.find((s) => valueText(s.values[ax]) === x && valueText(s.values[ay]) === y)?.indicators[name];
+    const means = settings.map((s) => s.indicators[name]?.mean).filter((m): m is number => m !== null && m !== undefined);
+    if (!means.length) continue;
+    const [lo, hi] = [Math.min(...means), Math.max(...means)];
+    const CW = 84, CH = 40, L = 70, T = 34;
+    const W = Math.max(260, L + CW * xs.length + 10), H = T + CH * ys.length + 42;
+    const svg = document.createElementNS(SVG, 'svg');
+    svg.setAttribute('viewBox', `0 0 ${W} ${H}`);
+    svg.setAttribute('width', String(W));
+    svg.setAttribute('height', String(H));
+    svg.dataset.indicator = name;
+    const add = (tag: string, attrs: Record<string, string | number>, text?: string) => {
+      const el = document.createElementNS(SVG, tag);
+      for (const [k, v] of Object.entries(attrs)) el.setAttribute(k, String(v));
+      if (text !== undefined) el.textContent = text;
+      svg.appendChild(el);
+      return el;
+    };
+    add('text', { x: W / 2, y: 14, 'text-anchor': 'middle', class: 'plot-title' }, indicatorTitle(name));
+    add('text', { x: L + (CW * xs.length) / 2, y: H - 6, 'text-anchor': 'middle', 'font-size': 10, class: 'axis-x' }, ax.split('.').pop() ?? ax);
+    add('text', { x: 4, y: T - 8, 'font-size': 10, class: 'axis-y' }, ay.split('.').pop() ?? ay);
+    xs.forEach((x, i) => add('text', { x: L + CW * (i + 0.5), y: T + CH * ys.length + 16, 'text-anchor': 'middle', 'font-size': 10 }, x));
+    ys.forEach((y, j) => add('text', { x: L - 6, y: T + CH * (j + 0.5) + 4, 'text-anchor': 'end', 'font-size': 10 }, y));
+    ys.forEach((y, j) => xs.forEach((x, i) => {
+      const c = cell(x, y);
+      const m = c?.mean ?? null;
+      const f = m === null || hi === lo ? 0.5 : (m - lo) / (hi - lo);
+      add('rect', {
+        x: L + CW * i, y: T + CH * j, width: CW - 2, height: CH - 2, class: 'heat-cell',
+        fill: m === null ? '#eee' : `rgb(${Math.round(235 - 177 * f)},${Math.round(242 - 119 * f)},${Math.round(250 - 37 * f)})`,
+        'data-x': x, 'data-y': y, 'data-mean': m ?? '',
+      });
+      add('text', { x: L + CW * (i + 0.5) - 1, y: T + CH * (j + 0.5) + 4, 'text-anchor': 'middle', 'font-size': 10, fill: f > 0.6 ? '#fff' : '#111' },
+        c ? `${fmt(c.mean)} ± ${fmt(c.ci95, 2)}` : '—');
+    }));
+    wrap.appendChild(svg);
+  }
+  return wrap;
+}
+
 export const studyPage: Page = (root, route) => {
   let alive = true;
   const id = route.id ?? 0;
@@ -173,7 +227,8 @@ export const studyPage: Page = (root, route) => {
         `summary: last ${study.summary_periods} period(s) · verdicts vs ${study.baseline ?? 'no baseline'} · `,
         `${Math.round(study.progress * 100)} % done`),
       card('Settings', sortedTable(study), [csvButton(`study-${study.id}.csv`, () => box.querySelector('#study-table'))]),
-      axisPlots(study));
+      axisPlots(study),
+      heatMaps(study));
   }).catch((e: Error) => { if (alive) clear(box, h('p', { class: 'error' }, e.message)); });
   return () => { alive = false; };
 };
