@@ -1,6 +1,6 @@
 // Issue 15's dashboard half in Debian's headless Chromium against a real `alec serve`: a study
-// (EBII at two temperatures + the random baseline) submitted over the API, then the Studies list
-// and the study page — its table's visible rows and columns, sorting by a column, the link to
+// (EBII at two temperatures + the random baseline) submitted over the API, its page opened while
+// it runs (it follows the event stream to completed), then the Studies list and the study page — its table's visible rows and columns, sorting by a column, the link to
 // each experiment, and one plot per indicator with a point and a CI bar per temperature; then a
 // two-axis study's heat maps. Screenshots: $ALEC_SCREENSHOTS/issue15-studies.png,
 // issue15-study.png and issue15-study-heatmap.png. Exit 0 = pass.
@@ -19,16 +19,23 @@ const study = await apiJson(API, '/api/studies', {
     baselines: ['random'], permutations: 200,
   },
 });
-await waitDone(API, study.experiments, 300_000);
-const done = await apiJson(API, `/api/studies/${study.id}`);
-check(done.status === 'completed', `study completed (${done.status})`);
-
 const browser = await launch();
 const dash = await dashboardOrigin(API);
 const page = await browser.context.newPage();
 const errors = [];
 page.on('pageerror', (e) => errors.push(`pageerror: ${e.message}`));
 try {
+  // Opened while it runs, the study page follows it to the end by the event stream.
+  await page.goto(`${dash.url}/#/studies/${study.id}`);
+  await page.waitForSelector('#study-table');
+  const first = await page.textContent('h1 .badge');
+  check(first === 'queued' || first === 'running', `study page opened while ${first}`);
+  await page.waitForSelector('h1 .badge[data-status="completed"]', { timeout: 300_000 });
+  check(true, 'the study page shows completed without a reload');
+  await waitDone(API, study.experiments, 10_000);
+  const done = await apiJson(API, `/api/studies/${study.id}`);
+  check(done.status === 'completed', `study completed (${done.status})`);
+
   await page.goto(`${dash.url}/#/studies`);
   await page.waitForSelector('#studies tbody tr[data-id]');
   const listed = await page.$$eval('#studies tbody tr', (rows) => rows.map((r) => [...r.cells].map((c) => c.textContent.trim())));

@@ -1,10 +1,12 @@
 // #/studies: the studies (sweeps); #/studies/ID: one study's table (one row per setting: axis
 // values, each indicator's mean ± 95 % CI, the verdict against the baseline, the experiment),
 // sortable by any column; for a one-axis study each indicator against the axis value with CI
-// bars, for a two-axis study a heat map per indicator.
-import { api, type Study, type StudySetting } from '../api';
+// bars, for a two-axis study a heat map per indicator. A running study's page follows its
+// experiments' events.
+import { api, eventsUrl, TERMINAL, type Study, type StudySetting } from '../api';
 import { card, clear, csvButton, h, statusBadge } from '../dom';
 import { indicatorRange, indicatorTitle } from '../paper';
+import { subscribe, type Subscription } from '../sse';
 import { band } from '../stats';
 import type { Page } from './page';
 
@@ -218,8 +220,9 @@ export const studyPage: Page = (root, route) => {
   const id = route.id ?? 0;
   const box = h('div', null, h('p', { class: 'muted' }, 'Loading…'));
   root.append(box);
-  void api.getStudy(id).then((study) => {
-    if (!alive) return;
+  let sub: Subscription | null = null;
+  let timer: ReturnType<typeof setTimeout> | null = null;
+  const render = (study: Study) => {
     clear(box,
       h('h1', null, study.name, ' ', statusBadge(study.status)),
       h('p', { class: 'muted', id: 'study-meta' },
@@ -229,6 +232,29 @@ export const studyPage: Page = (root, route) => {
       card('Settings', sortedTable(study), [csvButton(`study-${study.id}.csv`, () => box.querySelector('#study-table'))]),
       axisPlots(study),
       heatMaps(study));
+  };
+  const load = () => api.getStudy(id).then((study) => {
+    if (!alive) return;
+    render(study);
+    // Live while it runs: its experiments' events (the list's stream) refetch the study, at
+    // most once a second; a finished study changes no more.
+    if (TERMINAL.has(study.status)) {
+      sub?.close();
+      sub = null;
+    } else if (!sub) {
+      const mine = new Set(study.experiments);
+      sub = subscribe(eventsUrl(), {
+        onEvent: (ev) => {
+          if (!mine.has(ev.id) || timer) return;
+          timer = setTimeout(() => { timer = null; void load(); }, 1000);
+        },
+      });
+    }
   }).catch((e: Error) => { if (alive) clear(box, h('p', { class: 'error' }, e.message)); });
-  return () => { alive = false; };
+  void load();
+  return () => {
+    alive = false;
+    sub?.close();
+    if (timer) clearTimeout(timer);
+  };
 };
