@@ -1,9 +1,10 @@
 // Issue 15's dashboard half in Debian's headless Chromium against a real `alec serve`: a study
 // (EBII at two temperatures + the random baseline) submitted over the API, its page opened while
-// it runs (it follows the event stream to completed), then the Studies list and the study page — its table's visible rows and columns, sorting by a column, the link to
-// each experiment, and one plot per indicator with a point and a CI bar per temperature; then a
-// two-axis study's heat maps. Screenshots: $ALEC_SCREENSHOTS/issue15-studies.png,
-// issue15-study.png and issue15-study-heatmap.png. Exit 0 = pass.
+// it runs (it follows the event stream to completed), then the Studies list and the study page:
+// its table's visible rows and columns, sorting by a column, the link to each experiment, and one
+// plot per indicator with a point and a CI bar per temperature; then a two-axis study's heat
+// maps. Screenshots: $ALEC_SCREENSHOTS/issue15-studies.png, issue15-study.png and
+// issue15-study-heatmap.png. Exit 0 = pass.
 import { join } from 'node:path';
 import { apiJson, checks, dashboardOrigin, launch, scriptEnv, waitDone } from './lib.mjs';
 
