@@ -154,8 +154,8 @@ def sweep(
     server: Annotated[
         str | None,
         typer.Option(
-            envvar=SERVER_ENV,
-            help=f"Submit to this service instead of running here (e.g. {DEFAULT_SERVER}).",
+            help=f"Submit to this service instead of running here (e.g. {DEFAULT_SERVER}); "
+            f"never taken from {SERVER_ENV}, so that a sweep runs where you say."
         ),
     ] = None,
     token: Annotated[
@@ -166,6 +166,8 @@ def sweep(
     with 95 % CIs and the paper's verdict against a baseline."""
     from lab.study import StudyError, StudySpec, settings
 
+    if jobs < 0:
+        fail(f"--jobs: must be 0 (every core) or more, got {jobs}")
     axes = parse_vary(vary)
     baselines = baseline or []
     if server is not None:
