@@ -1488,61 +1488,85 @@ export interface components {
         EnergySpec: {
             /**
              * Start
+             * @description [PAPER §5.3] each trial starts with a fully recharged robot.
              * @default 1
              */
             start: number;
             /**
              * Base Use
+             * @description [DEFAULT D6] energy used every step, standing still.
              * @default 0.0001
              */
             base_use: number;
             /**
              * Motor Use
+             * @description [DEFAULT D6] extra energy per step at full speed on both wheels ([PAPER] 'increasing with
+             *     motor usage'): use = base_use + motor_use·(|v_L| + |v_R|)/(2·max_speed).
              * @default 0.0002
              */
             motor_use: number;
             /**
              * Release Radius Mm
+             * @description [DEFAULT D9] a BUMP with the robot centre this close to an ON, idle lamp starts a release.
              * @default 160
              */
             release_radius_mm: number;
             /**
              * Release Window
+             * @description [DEFAULT D7] steps during which a bumped source releases energy ([PAPER] 'short period').
              * @default 40
              */
             release_window: number;
             /**
              * Gain
+             * @description [DEFAULT D7] G: energy per step when the rear sensors see the releasing lamp fully.
+             *     Calibrated (docs/calibration.md): the spec's 0.025 with θ = 0.4 gave Random 0.001 energy and
+             *     let even a scripted bump-and-turn policy gain almost nothing; 0.05 with θ = 0.2 gives Random
+             *     0.037 ± 0.011 against the paper's 0.02 ± 0.01.
              * @default 0.05
              */
             gain: number;
             /**
              * Rear Threshold
+             * @description [DEFAULT D7] θ: rear light (normalised) below this gives nothing. With the back against
+             *     a guard the rear sensors see ≈ 0.45–0.6, so the spec's 0.4 left almost no gain.
              * @default 0.2
              */
             rear_threshold: number;
             /**
              * Releases
+             * @description [DEFAULT D8] releases before the source is exhausted ([PAPER] 'only a few times').
              * @default 3
              */
             releases: number;
             /**
              * Recovery Steps
+             * @description [DEFAULT D8] an exhausted source (lamp off) recovers after this many steps ([PAPER]
+             *     longer than the robot needs to waste the energy of one source).
              * @default 6000
              */
             recovery_steps: number;
             /**
              * Availability Radius Mm
+             * @description [DEFAULT D5] I_a = 1 while a source this close to the robot is in its release window.
              * @default 250
              */
             availability_radius_mm: number;
             /**
              * Release Facing Rad
+             * @description [DEFAULT D9] a bump starts a release only while the lamp lies within this angle of the
+             *     robot's heading: the robot must bump *into* the source ([PAPER §5.1] "the robot has to bump
+             *     into it"), not brush its guard sideways or back into it. π (the first calibration): any
+             *     bump within the release radius counts.
              * @default 3.141592653589793
              */
             release_facing_rad: number;
             /**
              * Release Needs New Hit
+             * @description [DEFAULT D9] a release starts only on a new hit: after a window ends, the source waits
+             *     for a step without BUMP before a bump can start the next one. [PAPER §5.1] "for more energy
+             *     it must restart the whole process by hitting the light again"; without it (False, the first
+             *     calibration) a robot pinned against a guard chains all the windows back to back.
              * @default false
              */
             release_needs_new_hit: boolean;
@@ -2686,46 +2710,72 @@ export interface components {
         PhysicsSpec: {
             /**
              * Substeps
+             * @description [DEFAULT] pymunk substeps that move the body in one simulator step on contact steps
+             *     (a first, motionless substep brings the body from rest to the commanded velocity).
              * @default 2
              */
             substeps: number;
             /**
              * Friction
+             * @description [DEFAULT] robot–wall friction. tan(22.5°): hits within Michel's frontal octant stick
+             *     (his 'no slide on frontal hits' rule), more oblique hits slide along the wall.
              * @default 0.414
              */
             friction: number;
             /**
              * Mass
+             * @description [DEFAULT] robot mass (only ratios matter: the body is velocity-controlled).
              * @default 1
              */
             mass: number;
             /**
              * Skin Mm
+             * @description [DEFAULT] pymunk's circle is this much larger than the robot: a wall first met inside a
+             *     substep is only resolved at the next one, so the skin keeps the true body from sinking more
+             *     than substep travel − skin into it.
              * @default 1.5
              */
             skin_mm: number;
             /**
              * Bump Margin Mm
+             * @description [SRC TestCollision] BUMP is set when the body edge is within this gap of an obstacle:
+             *     Michel's collision probes sit at 30 mm, 2.5 mm outside the 27.5 mm body.
              * @default 2.5
              */
             bump_margin_mm: number;
             /**
              * Contact Margin Mm
+             * @description [DEFAULT] a robot whose travel this step could bring its edge within this gap of an
+             *     obstacle is stepped by pymunk; farther ones move by the same kinematics in the kernel.
+             *     Must exceed skin_mm, so that pymunk's (larger) circle cannot touch anything on a kernel
+             *     step. (BUMP is judged geometrically after every step, whichever path moved the robot.)
              * @default 2
              */
             contact_margin_mm: number;
             /**
              * Frontal Octant Rad
+             * @description [SRC TestCollision] a robot touching an obstacle within this angle of its heading (or of
+             *     its back) that is driven toward it does not move at all: Michel's 'no slide, no turn' on
+             *     frontal hits, which is what immobilises wall following against a wall (paper §5.2).
+             *     Michel's 8 collision probes are fixed in the world frame, 45° apart, so 'the probe of the
+             *     heading octant' catches contacts from ±22.5° up to ±45° off the heading; at ±22.5° our wall
+             *     following never crashes, at ±45° it sometimes does, as the paper says.
              * @default 0.7853981633974483
              */
             frontal_octant_rad: number;
             /**
              * Collision Slop Mm
+             * @description [DEFAULT] pymunk collision slop: allowed overlap before correction.
              * @default 0.1
              */
             collision_slop_mm: number;
             /**
              * Renew Each Period
+             * @description Every period starts with fresh pymunk spaces (`ContactSolver.renew`), so a run resumed
+             *     from a checkpoint (taken at a period's end) is bit-identical to the uninterrupted one. False
+             *     (the first calibration, whose results were made so): a space's shape ids grow with every
+             *     contact step that re-adds the robot, and where robots stay against walls, as they do in
+             *     `gadanho2003v2`, a resumed run can drift from the uninterrupted one by 1e−3 mm.
              * @default false
              */
             renew_each_period: boolean;
@@ -2920,31 +2970,37 @@ export interface components {
         RobotSpec: {
             /**
              * Diameter Mm
+             * @description [SRC robot.h ROBOT_DIAMETER] body diameter.
              * @default 55
              */
             diameter_mm: number;
             /**
              * Wheel Base Mm
+             * @description [SRC robot.h ROBOT_WHEEL_BASE] distance between the wheels.
              * @default 50
              */
             wheel_base_mm: number;
             /**
              * Max Speed
+             * @description [SRC manual] documented wheel speed range is −max_speed…+max_speed (motor units).
              * @default 10
              */
             max_speed: number;
             /**
              * Mm Per Unit Step
+             * @description [SRC SolveEffectors] X += (v_R + v_L)·cos α / 4: speed 10 on both wheels = 5 mm per step.
              * @default 0.25
              */
             mm_per_unit_step: number;
             /**
              * Amplitude Noise
+             * @description [SRC manual] ±10 % noise on the amplitude of the motion (n1, n2 ~ U[0.9, 1.1)).
              * @default 0.1
              */
             amplitude_noise: number;
             /**
              * Direction Noise
+             * @description [SRC manual] ±5 % noise on the direction (n3 ~ U[0.95, 1.05)).
              * @default 0.05
              */
             direction_noise: number;
@@ -3059,46 +3115,55 @@ export interface components {
         SensorSpec: {
             /**
              * Pixel Mm
+             * @description [SRC world.c] obstacles live in a bitmap of 2 mm pixels; probe offsets are in pixels.
              * @default 2
              */
             pixel_mm: number;
             /**
              * Light Dark
+             * @description [SRC] ambient-light value in the dark.
              * @default 500
              */
             light_dark: number;
             /**
              * Light Floor
+             * @description [SRC] the value never drops below this under strong light.
              * @default 50
              */
             light_floor: number;
             /**
              * Light Gain
+             * @description [SRC] value −= cos(1.5 θ)·d·450 per lamp.
              * @default 450
              */
             light_gain: number;
             /**
              * Light Range Mm
+             * @description [SRC] d = (250 − D)/250: a lamp farther than this is not seen.
              * @default 250
              */
             light_range_mm: number;
             /**
              * Light Aperture Rad
+             * @description [SRC] a lamp is seen when its bearing to the sensor axis is within ±60°.
              * @default 1.0471975511965976
              */
             light_aperture_rad: number;
             /**
              * Light Noise
+             * @description [SRC] ±5 % uniform noise on the light value.
              * @default 0.05
              */
             light_noise: number;
             /**
              * Proximity Noise
+             * @description [SRC] ±10 % multiplicative noise on the proximity value (0.90 + Rnd(2000)/10000).
              * @default 0.1
              */
             proximity_noise: number;
             /**
              * Proximity Floor Noise
+             * @description [SRC] a proximity value below 7 is replaced by Rnd(7).
              * @default 7
              */
             proximity_floor_noise: number;
@@ -3136,9 +3201,15 @@ export interface components {
          * @description An energy source: a lamp boxed into a corner (spec §3.3, §3.5).
          */
         SourceSpec: {
-            /** X */
+            /**
+             * X
+             * @description Lamp position, mm (arena coordinates).
+             */
             x: number;
-            /** Y */
+            /**
+             * Y
+             * @description Lamp position, mm (arena coordinates).
+             */
             y: number;
         };
         /**
@@ -3573,31 +3644,37 @@ export interface components {
         WorldSpec: {
             /**
              * Name
+             * @description A label for reports.
              * @default default
              */
             name: string;
             /**
              * Width Mm
+             * @description [DEFAULT D1] free interior width (spec §3.3).
              * @default 600
              */
             width_mm: number;
             /**
              * Height Mm
+             * @description [DEFAULT D1] free interior height.
              * @default 600
              */
             height_mm: number;
             /**
              * Wall Mm
+             * @description [SRC world.h] bricks are 20 mm thick; the outer wall uses the same thickness.
              * @default 20
              */
             wall_mm: number;
             /**
              * Obstacles
+             * @description Interior bricks and walls (the outer wall is implicit).
              * @default []
              */
             obstacles: components["schemas"]["Rect"][];
             /**
              * Sources
+             * @description Energy sources (lamps).
              * @default []
              */
             sources: components["schemas"]["SourceSpec"][];
@@ -3659,20 +3736,30 @@ export interface components {
             energy: components["schemas"]["EnergySpec"];
             /**
              * Distance Unit Mm
+             * @description [DEFAULT D2] the paper's distance unit (spec §3.2-3); distances are also reported in mm.
              * @default 200
              */
             distance_unit_mm: number;
             /**
              * Distance Window
+             * @description [PAPER §5.3] distance = diagonal of the bounding box of the positions in each such window.
              * @default 100
              */
             distance_window: number;
             /**
              * Start Clearance Mm
+             * @description [SRC ChooseRandomPosition] a start pose is rejected when any of 9 points (centre and 8 at
+             *     this radius, 15 px) lies on an obstacle; we also require the body to be clear of obstacles
+             *     and the centre to be outside the pockets, free space cut off from the rest of the arena such
+             *     as the inside of a lamp's guard (`sim.khepera.enclosed_pockets`).
              * @default 30
              */
             start_clearance_mm: number;
-            /** Start Pose */
+            /**
+             * Start Pose
+             * @description Fixed start (x, y, α) instead of a random one; must be in free space (the body inside the
+             *     arena and clear of every obstacle), α within ±2 turns.
+             */
             start_pose?: [
                 number,
                 number,
