@@ -180,13 +180,13 @@ def compare(
 
 def _expand_studies(paths: list[Path]) -> list[Path]:
     """Each study document (`alec sweep --out`) replaced by the results files it lists."""
-    from lab.report import ResultsFormatError, read_document
+    from lab.results import ResultsFormatError, read_json
     from lab.study import results_paths
 
     out: list[Path] = []
     for path in paths:
         try:
-            listed = results_paths(path, read_document(path)) if path.suffix == ".json" else None
+            listed = results_paths(path, read_json(path)) if path.suffix == ".json" else None
         except ResultsFormatError:
             listed = None  # load_results says what is wrong with it
         except ValueError as exc:

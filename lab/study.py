@@ -286,13 +286,13 @@ def run_local(
 
     `on_trials(n)` is called as n trial-periods finish (per period in-process, per chunk in a
     pool)."""
-    from lab.results import TrialLog, document, run_experiment
+    from lab.results import ResultsDocument, TrialLog, run_experiment
 
     if jobs <= 1:
         docs = []
         for m in members:
             logs, _, sps = run_experiment(m.spec, on_period=on_trials)
-            docs.append(document(m.spec, logs, sps, m.label))
+            docs.append(ResultsDocument.from_run(m.spec, logs, sps, m.label).dump())
         return docs
     from concurrent.futures import ProcessPoolExecutor, as_completed
     from multiprocessing import get_context
@@ -321,7 +321,9 @@ def run_local(
     docs = []
     for m, part, chunk_rates in zip(members, parts, rates, strict=True):
         merged = [t for lo in sorted(part) for t in part[lo]]
-        docs.append(document(m.spec, merged, float(sum(chunk_rates)), m.label))
+        docs.append(
+            ResultsDocument.from_run(m.spec, merged, float(sum(chunk_rates)), m.label).dump()
+        )
     return docs
 
 
