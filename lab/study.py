@@ -368,10 +368,10 @@ def write_study(
     return document
 
 
-def results_paths(path: Path, doc: Mapping[str, Any]) -> list[Path] | None:
+def results_paths(path: Path, doc: Any) -> list[Path] | None:
     """The results files a study document lists (relative to its directory), or None when
-    `doc` is not a study document."""
-    if doc.get("format") != STUDY_FORMAT:
+    `doc` (decoded JSON) is not a study document."""
+    if not isinstance(doc, dict) or doc.get("format") != STUDY_FORMAT:
         return None
     settings_ = doc.get("settings")
     if not isinstance(settings_, list) or not all(

@@ -30,7 +30,12 @@ def _post(api: Api, body: dict[str, Any]) -> Any:
 
 def _raw(api: Api, exp_id: int) -> list[tuple[int, int, dict[str, float]]]:
     rows = api.services.store.period_results_raw(exp_id)
-    return [(t, p, json.loads(v)) for t, p, v in rows]
+    return [(t, p, {k: float(x) for k, x in v.items()}) for t, p, v in rows]
+
+
+def _bits(api: Api, exp_id: int) -> list[tuple[int, int, dict[str, str]]]:
+    """Every stored period result, each float as its exact hex (bit for bit)."""
+    return [(t, p, {k: x.hex() for k, x in v.items()}) for t, p, v in _raw(api, exp_id)]
 
 
 def test_study_runs_like_its_experiments_one_by_one(api: Api) -> None:
@@ -56,7 +61,7 @@ def test_study_runs_like_its_experiments_one_by_one(api: Api) -> None:
         body = {k: spec[k] for k in ("controller", "world", "trials", "steps", "period", "seed")}
         alone = api.create(body)
         assert api.wait(alone["id"])["status"] == "completed"
-        assert _raw(api, alone["id"]) == _raw(api, i)
+        assert _bits(api, alone["id"]) == _bits(api, i)
     temps = [api.client.get(f"/api/experiments/{i}").json()["spec"] for i in ids]
     assert [t["controller"]["qnet"]["temperature"] for t in temps[:2]] == [0.05, 0.3]
     assert temps[2]["controller"]["selector"] == "random"
