@@ -376,11 +376,14 @@ READS = [
 
 
 def snapshot(api: Api) -> dict[str, Any]:
+    """What the reads show of the stored data (not `workers_ready`: workers warm up meanwhile)."""
     out = {}
     for url in READS:
         r = api.client.get(url)
         assert r.status_code == 200, (url, r.status_code, r.text)
         out[url] = r.json()
+        if url == "/healthz":
+            out[url].pop("workers_ready")
     return out
 
 
