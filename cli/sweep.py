@@ -112,14 +112,85 @@ def _submit(body: dict[str, Any], server: str, token: str | None, json_out: bool
         )
 
 
+SMOKE_TRIALS = 2
+SMOKE_PERIODS = 2
+SMOKE_PERMUTATIONS = 200
+PROTOCOL = ("trials", "steps", "period")
+
+
+def smoke_body(body: dict[str, Any], world_window: int) -> dict[str, Any]:
+    """The study `body` (as `POST /api/studies` takes it) at a tiny size: 2 trials × 2 periods
+    of 10 distance windows, a summary window of at most 2 periods and few permutations. Axes
+    over `trials`, `steps` or `period` keep their number of distinct values (the i-th smallest
+    becomes the i-th smallest small one), so every setting stays distinct."""
+    period = 10 * world_window
+    small = {"trials": SMOKE_TRIALS, "steps": SMOKE_PERIODS * period, "period": period}
+    out = {**body, **small, "permutations": min(body.get("permutations", 10_000), 200)}
+    out.pop("summary_steps", None)
+    if out.get("summary_periods") is not None:
+        out["summary_periods"] = min(out["summary_periods"], SMOKE_PERIODS)
+    axes = []
+    for axis in body.get("axes", []):
+        if isinstance(axis, dict) and axis.get("path") in PROTOCOL:
+            ranks = {v: i for i, v in enumerate(sorted(set(axis["values"])))}
+            unit = period if axis["path"] == "steps" else 1
+            values = [small[axis["path"]] + ranks[v] * unit for v in axis["values"]]
+            if axis["path"] == "period":
+                values = [period] * len(values)
+            axis = {**axis, "values": values}
+        axes.append(axis)
+    out["axes"] = axes
+    return out
+
+
+def load_study_file(path: Path, smoke: bool) -> tuple[dict[str, Any], StudySpec, list[Any]]:
+    """A study file (the JSON `POST /api/studies` takes), validated as the API validates it:
+    its body (after `--smoke`), the StudySpec and its settings; bad input exits 2."""
+    from fastapi.exceptions import RequestValidationError
+
+    from backend.routes.studies import StudyCreate, build_study
+    from backend.validation import message
+
+    try:
+        body = json.loads(path.read_text(encoding="utf-8"))
+    except OSError as exc:
+        fail(f"--study: cannot read {path} ({exc.strerror or exc})")
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        fail(f"--study: {path} is not JSON ({exc})")
+    if not isinstance(body, dict):
+        fail(f"--study: {path} must hold a JSON object")
+    try:
+        study, members = build_study(StudyCreate.model_validate(body))
+        if smoke:
+            body = smoke_body(body, study.base.world.distance_window)
+            study, members = build_study(StudyCreate.model_validate(body))
+    except ValidationError as exc:
+        fail(f"{path}: {validation_message(exc)}")
+    except RequestValidationError as exc:
+        fail(f"{path}: {message(list(exc.errors()))}")
+    return body, study, members
+
+
 def sweep(
     vary: Annotated[
-        list[str],
+        list[str] | None,
         typer.Option(
             help="PATH=V1,V2,…: a field of the experiment spec and its values "
             "(repeat for more axes)."
         ),
-    ],
+    ] = None,
+    study_file: Annotated[
+        Path | None,
+        typer.Option(
+            "--study",
+            help="A study as JSON (what POST /api/studies takes, e.g. "
+            "docs/calibration/*.study.json) instead of --preset/--spec/--vary and the protocol.",
+        ),
+    ] = None,
+    smoke: Annotated[
+        bool,
+        typer.Option(help="With --study: run it tiny (2 trials × 2 short periods) to check it."),
+    ] = False,
     preset: Annotated[
         str | None, typer.Option(help="The base controller preset (see `alec presets`).")
     ] = None,
@@ -168,6 +239,19 @@ def sweep(
 
     if jobs < 0:
         fail(f"--jobs: must be 0 (every core) or more, got {jobs}")
+    if study_file is not None:
+        if vary or preset is not None or spec is not None:
+            fail("--study replaces --preset, --spec and --vary; give it alone")
+        study_body, study, members = load_study_file(study_file, smoke)
+        if server is not None:
+            _submit(study_body, server, token, json_out)
+            return
+        _run(study, members, jobs or os.cpu_count() or 1, out_file, json_out)
+        return
+    if smoke:
+        fail("--smoke goes with --study")
+    if not vary:
+        fail("give --vary PATH=V1,V2,… (or --study FILE)")
     axes = parse_vary(vary)
     baselines = baseline or []
     if server is not None:
