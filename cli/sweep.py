@@ -12,6 +12,7 @@ from __future__ import annotations
 import json
 import os
 import sys
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Annotated, Any
 
@@ -27,6 +28,7 @@ from lab.errors import validation_message
 from sim.spec import DEFAULT_WORLD
 
 if TYPE_CHECKING:
+    from lab.search import SearchSpec
     from lab.study import Axis, StudySpec
 
 err = Console(stderr=True)
@@ -87,6 +89,27 @@ def _print_table(doc: dict[str, Any]) -> None:
             cells.append(text + (f" ({v})" if v else ""))
         t.add_row(r["label"], *cells)
     out.print(t)
+
+
+def _print_search(block: dict[str, Any], doc: dict[str, Any]) -> None:
+    t = Table(title=f"search: {block['objective']} (seed {block['seed']})")
+    t.add_column("#", justify="right")
+    t.add_column("setting", no_wrap=True)
+    t.add_column("objective", justify="right")
+    t.add_column("feasible")
+    for h in block["history"]:
+        value = "—" if h["objective"] is None else f"{h['objective']:.4g}"
+        mark = " (best)" if h["number"] == block["best"] else ""
+        t.add_row(str(h["number"]), h["label"] + mark, value, "yes" if h["feasible"] else "no")
+    out.print(t)
+    if block["best"] is None:
+        out.print("no feasible setting")
+        return
+    best = doc["settings"][block["best"]]
+    name = block["objective"].split(";")[0].split()[-1]
+    cell = best["indicators"].get(name, {})
+    ci = "" if cell.get("ci95") is None else f" ± {cell['ci95']:.2g}"
+    out.print(f"best: {best['label']}: {name} {cell.get('mean', float('nan')):.4g}{ci}")
 
 
 def _submit(body: dict[str, Any], server: str, token: str | None, json_out: bool) -> None:
@@ -187,6 +210,23 @@ def sweep(
             "docs/calibration/*.study.json) instead of --preset/--spec/--vary and the protocol.",
         ),
     ] = None,
+    search: Annotated[
+        int | None,
+        typer.Option(
+            help="Search instead of a grid: run N experiments suggested by Optuna's TPE over "
+            "the --vary ranges (PATH=LOW:HIGH or PATH=LOW:HIGH:log)."
+        ),
+    ] = None,
+    objective: Annotated[
+        str | None,
+        typer.Option(
+            help="With --search: e.g. 'maximize energy; collisions <= 3' (the mean over seeds "
+            "in the summary window)."
+        ),
+    ] = None,
+    search_seed: Annotated[
+        int, typer.Option(help="With --search: the sampler's seed (same seed, same search).")
+    ] = 0,
     smoke: Annotated[
         bool,
         typer.Option(help="With --study: run it tiny (2 trials × 2 short periods) to check it."),
@@ -252,7 +292,14 @@ def sweep(
         fail("--smoke goes with --study")
     if not vary:
         fail("give --vary PATH=V1,V2,… (or --study FILE)")
-    axes = parse_vary(vary)
+    search_spec = None
+    if search is not None:
+        search_spec = _search_spec(vary, search, objective, search_seed)
+        axes: list[Axis] = []
+    elif objective is not None:
+        fail("--objective goes with --search N")
+    else:
+        axes = parse_vary(vary)
     baselines = baseline or []
     if server is not None:
         if (preset is None) == (spec is None):
@@ -264,6 +311,7 @@ def sweep(
             "period": period,
             "seed": seed,
             "axes": [a.model_dump() for a in axes],
+            "search": search_spec.model_dump(mode="json") if search_spec else None,
             "mode": "zip" if zip_axes else "grid",
             "baselines": baselines,
             "permutations": permutations,
@@ -295,6 +343,7 @@ def sweep(
             baselines=baselines,
             summary_periods=summary_periods,
             permutations=permutations,
+            search=search_spec,
         )
         members = settings(study)
     except ValidationError as exc:
@@ -304,6 +353,28 @@ def sweep(
     _run(study, members, jobs or os.cpu_count() or 1, out_file, json_out)
 
 
+def _search_spec(vary: list[str], n: int, objective: str | None, seed: int) -> SearchSpec:
+    from lab.search import SearchSpec, parse_range
+
+    if objective is None:
+        fail("--search needs --objective, e.g. 'maximize energy; collisions <= 3'")
+    ranges = []
+    for item in vary:
+        path, sep, text = item.partition("=")
+        if not sep or not path or not text:
+            fail(f"--vary: expected PATH=LOW:HIGH[:log] with --search, got {item!r}")
+        try:
+            ranges.append(parse_range(path.strip(), text.strip()))
+        except ValidationError as exc:
+            fail(f"--vary {path}: {validation_message(exc)}")
+        except ValueError as exc:
+            fail(str(exc))
+    try:
+        return SearchSpec(n=n, objective=objective, ranges=ranges, seed=seed)
+    except ValidationError as exc:
+        fail(f"--search: {validation_message(exc)}")
+
+
 def _run(
     study: StudySpec, members: list[Any], jobs: int, out_file: Path | None, json_out: bool
 ) -> None:
@@ -311,7 +382,7 @@ def _run(
 
     from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
 
-    from lab.study import run_local, write_study
+    from lab.study import StudyError, run_local, write_study
 
     total = sum(m.spec.trials * m.spec.n_periods for m in members)
     with Progress(
@@ -322,25 +393,48 @@ def _run(
         console=err,
         transient=True,
     ) as bar:
-        task = bar.add_task(f"{study.name} ({len(members)} experiments)", total=total)
-        docs = run_local(
-            members,
-            min(jobs, sum(-(-m.spec.trials // 10) for m in members)),
-            lambda n: bar.advance(task, n),
-        )
+        block = None
+        docs: Sequence[Mapping[str, Any]]
+        if study.search is not None:
+            from lab.search import run_search, search_block
+
+            total += study.search.n * study.base.trials * study.base.n_periods
+            task = bar.add_task(f"{study.name} (search of {study.search.n})", total=total)
+            chunks = min(jobs, -(-study.base.trials // 10))
+            try:
+                found = run_search(
+                    study, lambda m: run_local([m], chunks, lambda n: bar.advance(task, n))[0]
+                )
+            except StudyError as exc:
+                fail(str(exc))
+            block = search_block(study, found)
+            members = [*found.members, *members]
+            docs = [*found.docs, *run_local(members[len(found.members) :], chunks)]
+        else:
+            task = bar.add_task(f"{study.name} ({len(members)} experiments)", total=total)
+            docs = run_local(
+                members,
+                min(jobs, sum(-(-m.spec.trials // 10) for m in members)),
+                lambda n: bar.advance(task, n),
+            )
     if out_file is not None:
         try:
-            doc = write_study(out_file, study, members, docs)
+            doc = write_study(out_file, study, members, docs, block)
         except OSError as exc:
             fail(f"--out: cannot write {out_file} ({exc.strerror or exc})")
     else:
         with tempfile.TemporaryDirectory() as tmp:
-            doc = write_study(Path(tmp) / "study.json", study, members, docs)
+            doc = write_study(Path(tmp) / "study.json", study, members, docs, block)
     if json_out:
         rows = doc["settings"] if out_file else [{**r, "results": None} for r in doc["settings"]]
-        sys.stdout.write(json.dumps(rows, allow_nan=False) + "\n")
+        if block is not None:
+            sys.stdout.write(json.dumps({"settings": rows, "search": block}) + "\n")
+        else:
+            sys.stdout.write(json.dumps(rows, allow_nan=False) + "\n")
     else:
         _print_table(doc)
+        if block is not None:
+            _print_search(block, doc)
 
 
 def register(app: typer.Typer) -> None:

@@ -24,6 +24,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_valida
 from agent.presets import PRESETS
 from lab.errors import validation_message
 from lab.indicators import INDICATORS
+from lab.search import SearchSpec
 from lab.spec import ExperimentSpec
 from lab.stats import ranova, summary
 
@@ -62,8 +63,8 @@ class StudySpec(BaseModel):
     """The experiment every setting starts from."""
     base_label: Annotated[str, Field(min_length=1, max_length=100)] = "base"
     """How the base controller is called in labels (its preset name, usually)."""
-    axes: Annotated[list[Axis], Field(min_length=1, max_length=8)]
-    """The varied fields."""
+    axes: Annotated[list[Axis], Field(max_length=8)] = []
+    """The varied fields (none with a search, which has its own ranges)."""
     mode: Literal["grid", "zip"] = "grid"
     """'grid': every combination of the axes' values; 'zip': the i-th value of every axis
     together (the axes must have equally many values)."""
@@ -77,9 +78,15 @@ class StudySpec(BaseModel):
     """RANOVA permutations K of each verdict."""
     seed: Annotated[int, Field(ge=0, lt=2**63)] = 0
     """Seed of the RANOVA permutations."""
+    search: SearchSpec | None = None
+    """Search ranges with an Optuna sampler instead of a grid of axes (`lab.search`)."""
 
     @model_validator(mode="after")
     def _check(self) -> StudySpec:
+        if self.search is None and not self.axes:
+            raise ValueError("axes: give at least one axis (or a search)")
+        if self.search is not None and self.axes:
+            raise ValueError("axes: a search varies its own ranges (search.ranges); give no axes")
         paths = [a.path for a in self.axes]
         if len(set(paths)) != len(paths):
             raise ValueError("axes: a path is given twice")
@@ -133,6 +140,8 @@ def _set_path(data: dict[str, Any], path: str, value: Any) -> None:
 
 
 def _combinations(study: StudySpec) -> list[tuple[Any, ...]]:
+    if study.search is not None:  # its settings come one by one from the sampler
+        return []
     values = [a.values for a in study.axes]
     if study.mode == "zip":
         return list(zip(*values, strict=True))
@@ -140,7 +149,31 @@ def _combinations(study: StudySpec) -> list[tuple[Any, ...]]:
 
 
 def _value_text(v: Any) -> str:
+    if isinstance(v, float):
+        return f"{v:.4g}"
     return v if isinstance(v, str) else json.dumps(v)
+
+
+def settings_of(
+    study: StudySpec, combos: Sequence[Mapping[str, Any]], label: str | None = None
+) -> list[Setting]:
+    """One setting per mapping path → value (a search's suggestions), validated from scratch;
+    labelled `label` (default the base label) and the values."""
+    base = study.base.model_dump(mode="json")
+    out = []
+    for values in combos:
+        data = json.loads(json.dumps(base))
+        for path, value in values.items():
+            _set_path(data, path, value)
+        try:
+            spec = ExperimentSpec.model_validate(data)
+        except ValidationError as exc:
+            raise StudyError(
+                f"search: {json.dumps(dict(values))} refused ({validation_message(exc)})"
+            ) from None
+        text = [f"{_short(p)}={_value_text(v)}" for p, v in values.items()]
+        out.append(Setting(" ".join([label or study.base_label, *text]), dict(values), spec))
+    return out
 
 
 def settings(study: StudySpec) -> list[Setting]:
@@ -344,7 +377,11 @@ def _slug(text: str) -> str:
 
 
 def write_study(
-    out: Path, study: StudySpec, members: Sequence[Setting], docs: Sequence[Mapping[str, Any]]
+    out: Path,
+    study: StudySpec,
+    members: Sequence[Setting],
+    docs: Sequence[Mapping[str, Any]],
+    search: Mapping[str, Any] | None = None,
 ) -> dict[str, Any]:
     """Write the study document to `out` and every experiment's results file (the `alec run
     --out` format, so `alec report` and `alec compare` read each) into the directory beside it
@@ -364,6 +401,8 @@ def write_study(
         "summary_periods": study.window(),
         "settings": entries,
     }
+    if search is not None:
+        document["search"] = dict(search)
     out.write_text(json.dumps(document, allow_nan=False, indent=1), encoding="utf-8")
     return document
 

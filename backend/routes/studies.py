@@ -21,6 +21,7 @@ from backend.services import code_version
 from backend.store import TERMINAL, ExperimentRecord, NewMember, Store, StudyRecord
 from backend.validation import build_spec
 from lab.indicators import INDICATORS
+from lab.search import SearchSpec
 from lab.study import Axis, Setting, StudyError, StudySpec, settings, table
 
 router = APIRouter(prefix="/api/studies", tags=["studies"])
@@ -51,8 +52,9 @@ class StudyCreate(ExperimentCreate):
         },
     )
 
-    axes: Annotated[list[Axis], Field(min_length=1, max_length=8)]
-    """The varied fields: a dotted path into the experiment spec and its values."""
+    axes: Annotated[list[Axis], Field(max_length=8, default_factory=list)]
+    """The varied fields: a dotted path into the experiment spec and its values (none with a
+    search)."""
     mode: Literal["grid", "zip"] = "grid"
     """'grid': every combination of the axes' values; 'zip': their i-th values together."""
     baselines: Annotated[list[str], Field(max_length=8, default_factory=list)]
@@ -62,6 +64,9 @@ class StudyCreate(ExperimentCreate):
     """The summary window, the last k periods (default: the last `summary_steps`)."""
     permutations: Annotated[int, Field(ge=1, le=1_000_000, strict=True)] = 10_000
     """RANOVA permutations of each verdict."""
+    search: SearchSpec | None = None
+    """A search (Optuna TPE, seeded) over ranges instead of a grid of axes: validated here and
+    run by `alec sweep --study FILE`; the service does not run searches yet (422)."""
 
 
 class Cell(BaseModel):
@@ -156,6 +161,7 @@ def build_study(body: StudyCreate) -> tuple[StudySpec, list[Setting]]:
             baselines=body.baselines,
             summary_periods=body.summary_periods,
             permutations=body.permutations,
+            search=body.search,
         )
     except ValidationError as exc:
         raise RequestValidationError(
@@ -273,6 +279,12 @@ def create_study(
     baseline, each validated as `POST /api/experiments` validates one. A path the spec does
     not have, or a value its field refuses, is a 422 naming the axis and the value."""
     study, members = build_study(body)
+    if study.search is not None:
+        raise _bad(
+            ["search"],
+            "the service does not run searches yet; run it with `alec sweep --study FILE` "
+            "(the same JSON)",
+        )
     new = [
         NewMember(
             spec=s.spec,

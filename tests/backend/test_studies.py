@@ -192,3 +192,20 @@ def test_study_events_stay_off_the_experiment_streams(paused_api: Api) -> None:
         timer.join()
     assert [e["type"] for e in seen if e["type"] != "progress"] == []
     assert {e["id"] for e in seen} == {first["id"]}
+
+
+def test_search_block_is_validated_and_not_yet_run_by_the_service(paused_api: Api) -> None:
+    search = {
+        "n": 3,
+        "objective": "maximize energy; collisions <= 3",
+        "ranges": [{"path": "controller.qnet.temperature", "low": 0.02, "high": 0.5, "log": True}],
+    }
+    body = {**STUDY, "axes": [], "search": search}
+    bad = _post(paused_api, {**body, "search": {**search, "objective": "maximize joy"}})
+    assert bad.status_code == 422 and "unknown indicator 'joy'" in bad.json()["message"], bad.text
+    assert "search" in bad.json()["message"]
+    both = _post(paused_api, {**body, "axes": STUDY["axes"]})
+    assert both.status_code == 422 and "no axes" in both.json()["message"], both.text
+    r = _post(paused_api, body)
+    assert r.status_code == 422 and "alec sweep --study" in r.json()["message"], r.text
+    assert paused_api.client.get("/api/studies").json()["count"] == 0

@@ -94,3 +94,138 @@ def test_server_submits_the_study(tmp_path: Path) -> None:
             assert noauth.exit_code == 2 and "submit token" in noauth.stderr
     finally:
         executor.shutdown()
+
+
+SEARCH = [
+    "--vary",
+    "controller.qnet.temperature=0.02:0.5:log",
+    "--vary",
+    "controller.qnet.hidden=3:12",
+]
+SEARCH += [
+    "--search",
+    "3",
+    "--objective",
+    "maximize energy; collisions <= 50",
+    "--search-seed",
+    "7",
+]
+
+
+def test_tiny_search_end_to_end_is_deterministic_and_report_reads_it(tmp_path: Path) -> None:
+    runs = []
+    for name in ("a", "b"):
+        out = tmp_path / name / "study.json"
+        res = runner.invoke(
+            app,
+            [
+                "sweep",
+                *TINY,
+                *SEARCH,
+                "--baseline",
+                "random",
+                "--jobs",
+                "1",
+                "--out",
+                str(out),
+                "--json",
+            ],
+        )
+        assert res.exit_code == 0, res.output
+        runs.append(json.loads(res.stdout))
+    a, b = runs
+    assert a["search"]["history"] == b["search"]["history"] and len(a["search"]["history"]) == 3
+    assert [r["label"] for r in a["settings"]][-1] == "random"
+    assert [r["indicators"] for r in a["settings"]] == [r["indicators"] for r in b["settings"]]
+    best = a["search"]["best"]
+    assert best is not None and a["settings"][best]["indicators"]["energy"]["ci95"] is not None
+    doc = json.loads((tmp_path / "a" / "study.json").read_text())
+    assert doc["search"]["objective"].startswith("maximize energy") and doc["study"]["search"]
+    report = runner.invoke(
+        app, ["report", str(tmp_path / "a" / "study.json"), "--out", str(tmp_path / "r")]
+    )
+    assert report.exit_code == 0, report.output
+
+
+def test_search_input_errors_exit_2_naming_the_problem(tmp_path: Path) -> None:
+    cases = [
+        (
+            [
+                "--vary",
+                "controller.qnet.temperature=0.1,0.2",
+                "--search",
+                "2",
+                "--objective",
+                "maximize energy",
+            ],
+            "LOW:HIGH",
+        ),
+        (["--vary", "controller.qnet.temperature=0.1:0.2", "--search", "2"], "--objective"),
+        (
+            [
+                "--vary",
+                "controller.qnet.temperature=0.1:0.2",
+                "--search",
+                "2",
+                "--objective",
+                "maximise joy",
+            ],
+            "unknown indicator 'joy'",
+        ),
+        (
+            [
+                "--vary",
+                "controller.qnet.temperature=0.1:0.2",
+                "--search",
+                "2",
+                "--objective",
+                "maximize energy; collisions < 3",
+            ],
+            "use <= or >=",
+        ),
+        (
+            [
+                "--vary",
+                "controller.qnet.temperature=0.5:0.2",
+                "--search",
+                "2",
+                "--objective",
+                "maximize energy",
+            ],
+            "above low",
+        ),
+        (
+            [
+                "--vary",
+                "controller.qnet.temprature=0.1:0.2",
+                "--search",
+                "2",
+                "--objective",
+                "maximize energy",
+            ],
+            "temprature",
+        ),
+        (
+            ["--vary", "controller.qnet.temperature=0.1,0.2", "--objective", "maximize energy"],
+            "--search",
+        ),
+    ]
+    for args, words in cases:
+        res = runner.invoke(app, ["sweep", *TINY, *args])
+        assert res.exit_code == 2, (args, res.output)
+        assert words in res.stderr, (words, res.stderr)
+    study = tmp_path / "s.study.json"
+    study.write_text(
+        json.dumps(
+            {
+                "preset": "ebii",
+                "search": {
+                    "n": 2,
+                    "objective": "max energy",
+                    "ranges": [{"path": "seed", "low": 0, "high": 9}],
+                },
+            }
+        )
+    )
+    res = runner.invoke(app, ["sweep", "--study", str(study)])
+    assert res.exit_code == 2 and "search.objective" in res.stderr and "first clause" in res.stderr

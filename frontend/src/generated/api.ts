@@ -2918,6 +2918,34 @@ export interface components {
             reward: "trigger" | "interval_mean";
         };
         /**
+         * Range
+         * @description One searched field: a dotted path into the experiment spec and the range it is drawn
+         *     from (integers for an integer field).
+         */
+        Range: {
+            /**
+             * Path
+             * @description A dotted field path into the ExperimentSpec, e.g. `controller.qnet.temperature`.
+             */
+            path: string;
+            /**
+             * Low
+             * @description The smallest value.
+             */
+            low: number;
+            /**
+             * High
+             * @description The largest value.
+             */
+            high: number;
+            /**
+             * Log
+             * @description Draw on a log scale (low must be > 0).
+             * @default false
+             */
+            log: boolean;
+        };
+        /**
          * Rect
          * @description An axis-aligned obstacle (brick wall) in arena coordinates, mm.
          */
@@ -3107,6 +3135,40 @@ export interface components {
              * @default 25
              */
             unstick_period: number;
+        };
+        /**
+         * SearchSpec
+         * @description A search instead of a grid: how many experiments, what they optimise, over which ranges.
+         */
+        SearchSpec: {
+            /**
+             * N
+             * @description Experiments the search runs (each of the base's `trials` seeds).
+             */
+            n: number;
+            /**
+             * Objective
+             * @description e.g. 'maximize energy; collisions <= 3': a direction and an indicator, then constraints
+             *     'INDICATOR <= NUMBER' or '>=', on the mean over seeds in the summary window.
+             */
+            objective: string;
+            /**
+             * Ranges
+             * @description The searched fields and their ranges.
+             */
+            ranges: components["schemas"]["Range"][];
+            /**
+             * Seed
+             * @description Seed of the TPE sampler: the same seed gives the same suggestions and results.
+             * @default 0
+             */
+            seed: number;
+            /**
+             * Startup
+             * @description Random suggestions before TPE takes over (Optuna's n_startup_trials).
+             * @default 10
+             */
+            startup: number;
         };
         /**
          * SensorSpec
@@ -3300,9 +3362,10 @@ export interface components {
             summary_steps?: number | null;
             /**
              * Axes
-             * @description The varied fields: a dotted path into the experiment spec and its values.
+             * @description The varied fields: a dotted path into the experiment spec and its values (none with a
+             *     search).
              */
-            axes: components["schemas"]["Axis"][];
+            axes?: components["schemas"]["Axis"][];
             /**
              * Mode
              * @description 'grid': every combination of the axes' values; 'zip': their i-th values together.
@@ -3327,6 +3390,11 @@ export interface components {
              * @default 10000
              */
             permutations: number;
+            /**
+             * @description A search (Optuna TPE, seeded) over ranges instead of a grid of axes: validated here and
+             *     run by `alec sweep --study FILE`; the service does not run searches yet (422).
+             */
+            search?: components["schemas"]["SearchSpec"] | null;
         };
         /**
          * StudyPublic
