@@ -3,13 +3,22 @@
 // it runs (it follows the event stream to completed), then the Studies list and the study page:
 // its table's visible rows and columns, sorting by a column, the link to each experiment, and one
 // plot per indicator with a point and a CI bar per temperature; then a two-axis study's heat
-// maps. Screenshots: $ALEC_SCREENSHOTS/issue15-studies.png, issue15-study.png and
+// maps; the PNG export of a plot and of a heat map. Screenshots: $ALEC_SCREENSHOTS/issue15-studies.png, issue15-study.png and
 // issue15-study-heatmap.png. Exit 0 = pass.
+import { readFileSync } from 'node:fs';
 import { join } from 'node:path';
 import { apiJson, checks, dashboardOrigin, launch, scriptEnv, waitDone } from './lib.mjs';
 
 const { API, TOKEN, SHOTS } = scriptEnv();
 const { check, failures } = checks();
+
+/** Click the PNG button of the figure `selector` and check that a PNG of its plot downloads. */
+async function pngExport(page, selector, name) {
+  const [dl] = await Promise.all([page.waitForEvent('download'), page.click(`${selector} [data-action="png"]`)]);
+  const bytes = readFileSync(await dl.path());
+  check(bytes.subarray(1, 4).toString() === 'PNG' && bytes.length > 3000 && dl.suggestedFilename() === name,
+    `PNG export ${dl.suggestedFilename()} (${bytes.length} bytes)`);
+}
 
 const study = await apiJson(API, '/api/studies', {
   method: 'POST',
@@ -84,6 +93,7 @@ try {
     const want = done.settings.filter((s) => !s.baseline).map((s) => [s.values['controller.qnet.temperature'], s.indicators[p.indicator].mean]).sort((a, b) => a[0] - b[0]);
     check(JSON.stringify(p.points) === JSON.stringify(want) && p.bars === 2 && p.series === 1, `${p.indicator}: points ${JSON.stringify(p.points)} with 2 CI bars`);
   }
+  await pngExport(page, '#study-plots figure[data-indicator="energy"]', `study-${study.id}-energy.png`);
   await page.screenshot({ path: join(SHOTS, 'issue15-study.png'), fullPage: true });
   await page.click('#study-table td[data-key="experiment"] a');
   await page.waitForFunction(() => /#\/experiments\/\d+$/.test(location.hash));
@@ -119,6 +129,7 @@ try {
   }
   const rows = await page.$$eval('#study-table tbody tr', (rs) => rs.length);
   check(rows === 4, `4 rows in the two-axis table (${rows})`);
+  await pngExport(page, '#study-heatmaps figure[data-indicator="energy"]', `study-${grid.id}-energy-heatmap.png`);
   await page.screenshot({ path: join(SHOTS, 'issue15-study-heatmap.png'), fullPage: true });
 } finally {
   await browser.close();

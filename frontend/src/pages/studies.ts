@@ -2,12 +2,13 @@
 // values, each indicator's mean ± 95 % CI, the verdict against the baseline, the experiment),
 // sortable by any column; for a one-axis study each indicator against the axis value with CI
 // bars, for a two-axis study a heat map per indicator. A running study's page follows its
-// experiments' events.
+// experiments' events. Every plot and heat map has a PNG button; the table a CSV one.
 import { api, eventsUrl, TERMINAL, type Study, type StudySetting } from '../api';
 import { card, clear, csvButton, h, statusBadge } from '../dom';
 import { indicatorRange, indicatorTitle } from '../paper';
 import { subscribe, type Subscription } from '../sse';
 import { band } from '../stats';
+import { pngFigure } from '../svgpng';
 import type { Page } from './page';
 
 const SVG = 'http://www.w3.org/2000/svg';
@@ -144,7 +145,7 @@ function axisPlots(study: Study): HTMLElement | null {
       svg.appendChild(el);
       return el;
     };
-    add('text', { x: W / 2, y: 14, 'text-anchor': 'middle', class: 'plot-title' }, `${indicatorTitle(name)} vs ${axis.split('.').pop()}`);
+    add('text', { x: W / 2, y: 14, 'text-anchor': 'middle', class: 'plot-title', 'font-size': 12, 'font-weight': 600 }, `${indicatorTitle(name)} vs ${axis.split('.').pop()}`);
     add('line', { x1: L, y1: H - B, x2: W - R, y2: H - B, stroke: '#888' });
     add('line', { x1: L, y1: T, x2: L, y2: H - B, stroke: '#888' });
     add('text', { x: L - 4, y: sy(y1) + 4, 'text-anchor': 'end', 'font-size': 10 }, fmt(y1, 2));
@@ -156,7 +157,7 @@ function axisPlots(study: Study): HTMLElement | null {
       add('circle', { cx: x, cy: sy(p.c!.mean ?? 0), r: 3, fill: '#3a7bd5', class: 'point', 'data-x': p.x, 'data-mean': p.c!.mean ?? '' });
       add('text', { x, y: H - B + 14, 'text-anchor': 'middle', 'font-size': 10 }, valueText(p.x));
     });
-    wrap.appendChild(svg);
+    wrap.appendChild(pngFigure(svg, `study-${study.id}-${name}.png`, `the ${indicatorTitle(name).toLowerCase()} plot`));
   }
   return wrap;
 }
@@ -193,7 +194,7 @@ function heatMaps(study: Study): HTMLElement | null {
       svg.appendChild(el);
       return el;
     };
-    add('text', { x: W / 2, y: 14, 'text-anchor': 'middle', class: 'plot-title' }, indicatorTitle(name));
+    add('text', { x: W / 2, y: 14, 'text-anchor': 'middle', class: 'plot-title', 'font-size': 12, 'font-weight': 600 }, indicatorTitle(name));
     add('text', { x: L + (CW * xs.length) / 2, y: H - 6, 'text-anchor': 'middle', 'font-size': 10, class: 'axis-x' }, ax.split('.').pop() ?? ax);
     add('text', { x: 4, y: T - 8, 'font-size': 10, class: 'axis-y' }, ay.split('.').pop() ?? ay);
     xs.forEach((x, i) => add('text', { x: L + CW * (i + 0.5), y: T + CH * ys.length + 16, 'text-anchor': 'middle', 'font-size': 10 }, x));
@@ -210,7 +211,7 @@ function heatMaps(study: Study): HTMLElement | null {
       add('text', { x: L + CW * (i + 0.5) - 1, y: T + CH * (j + 0.5) + 4, 'text-anchor': 'middle', 'font-size': 10, fill: f > 0.6 ? '#fff' : '#111' },
         c ? `${fmt(c.mean)} ± ${fmt(c.ci95, 2)}` : '—');
     }));
-    wrap.appendChild(svg);
+    wrap.appendChild(pngFigure(svg, `study-${study.id}-${name}-heatmap.png`, `the ${indicatorTitle(name).toLowerCase()} heat map`));
   }
   return wrap;
 }
