@@ -2,8 +2,8 @@
 # by ALEC_* environment variables (backend/settings.py). The same image runs the Ray head and
 # workers of the `ray` profile in docker-compose.yml.
 #
-# Dependencies come from uv.lock (exported), except torch: the lock points at a CPU wheel on the
-# developers' disk, so the image takes the same version from PyTorch's CPU index.
+# Dependencies come from uv.lock (exported, with every extra). The lock's torch is the CPU build
+# (2.13.0+cpu, a wheel on the developers' disk); the image takes that version from PyTorch's CPU index.
 
 FROM python:3.11-slim-bookworm AS python
 ENV PYTHONDONTWRITEBYTECODE=1 PYTHONUNBUFFERED=1 UV_LINK_MODE=copy
@@ -11,8 +11,7 @@ RUN pip install --no-cache-dir "uv==0.13.14"
 WORKDIR /app
 COPY pyproject.toml uv.lock README.md ./
 RUN uv venv /app/.venv \
-    && uv export --frozen --no-dev --no-hashes --no-emit-project \
-       | sed -E 's#^file:///opt/wheels/torch-([0-9.]+)\+cpu.*#torch==\1+cpu#' > /tmp/requirements.txt \
+    && uv export --frozen --no-dev --no-hashes --no-emit-project --all-extras -o /tmp/requirements.txt \
     && VIRTUAL_ENV=/app/.venv uv pip install --no-cache --compile-bytecode -r /tmp/requirements.txt \
        --extra-index-url https://download.pytorch.org/whl/cpu --index-strategy unsafe-best-match
 COPY sim sim

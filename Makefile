@@ -4,18 +4,27 @@ UV_VERSION := 0.13.14
 UV := $(shell command -v uv 2>/dev/null || echo $(HOME)/.local/bin/uv)
 PY := .venv/bin/python
 export UV_LINK_MODE := copy
+# torch is the CPU wheel that lies on this kind of machine's disk (PyPI's default is a ~3 GB CUDA
+# build): uv looks for wheels where the machine's pip does (PIP_FIND_LINKS, or pip's find-links).
+UV_FIND_LINKS ?= $(or $(PIP_FIND_LINKS),$(shell python3 -m pip config get global.find-links 2>/dev/null))
+export UV_FIND_LINKS
 
-.PHONY: run test bench setup setup-python setup-frontend setup-system lint typecheck imports pytest reproduce clean
+.PHONY: run test bench setup setup-python lock setup-frontend setup-system lint typecheck imports pytest reproduce clean
 
 setup: setup-python setup-frontend
 
-# uv from PyPI, then the locked environment (torch is the CPU wheel on this machine's disk),
-# compiled to bytecode: with PYTHONDONTWRITEBYTECODE=1 (set here and in the Dockerfile) Python
-# would otherwise recompile torch, numba and scipy from source at every start (seconds each;
+# uv from PyPI, then the locked environment with every extra (service, live, ray; torch is the
+# CPU wheel on this machine's disk), compiled to bytecode: with PYTHONDONTWRITEBYTECODE=1 (set
+# here and in the Dockerfile) Python would otherwise recompile torch, numba and scipy from source at every start (seconds each;
 # once compiled, a later sync takes ~3 s).
 setup-python:
 	@command -v uv >/dev/null 2>&1 || python3 -m pip install --quiet "uv==$(UV_VERSION)"
-	uv sync --frozen --quiet --compile-bytecode
+	uv sync --frozen --quiet --compile-bytecode --all-extras
+
+# uv.lock again after a change of pyproject.toml's dependencies (with the find-links above, so that
+# torch stays the CPU build).
+lock:
+	uv lock
 
 # The dashboard: Node packages from package-lock.json (again whenever the lock is newer than the
 # installed tree) and the built assets FastAPI serves at /.

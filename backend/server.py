@@ -9,6 +9,7 @@ from __future__ import annotations
 import threading
 import time
 from collections.abc import Callable
+from importlib.util import find_spec
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Final
 
@@ -160,6 +161,9 @@ def _start_live(settings: Settings, warn: Echo) -> Any:
     """The live view as a child process, or None (disabled, or its port is taken: the API
     still serves, /live/ answers 503)."""
     if not settings.live:
+        return None
+    if find_spec("viser") is None:
+        warn("warning: live view off: it needs the live extra (pip install 'alec-lab[live]')")
         return None
     from backend import live_proxy
 

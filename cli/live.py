@@ -11,7 +11,7 @@ from typing import Annotated
 
 import typer
 
-from cli.errors import fail
+from cli.errors import fail, requires_extra
 
 
 def register(app: typer.Typer) -> None:
@@ -47,8 +47,9 @@ def register(app: typer.Typer) -> None:
         """Serve the live view on 127.0.0.1: pick an experiment, a trial and a stored checkpoint
         (or follow a running trial) and watch its deterministic replay. Remote browsers reach
         it through `alec serve`'s /live/."""
-        from live.server import PortInUseError, serve_forever
-        from live.source import CheckpointSource, HttpSource, SourceError, bundle_source
+        with requires_extra("live", "live"):
+            from live.server import PortInUseError, serve_forever
+            from live.source import CheckpointSource, HttpSource, SourceError, bundle_source
 
         try:
             source: CheckpointSource = (

@@ -6,13 +6,15 @@ rest of the CLI starts without the web stack; this module prints and picks the e
 
 from __future__ import annotations
 
+import os
 from enum import StrEnum
+from importlib.util import find_spec
 from pathlib import Path
 from typing import Annotated
 
 import typer
 
-from cli.errors import fail
+from cli.errors import fail, needs_extra, requires_extra
 
 
 class ExecutorKind(StrEnum):
@@ -70,8 +72,11 @@ def register(app: typer.Typer) -> None:
         ] = None,
     ) -> None:
         """Start the API, the dispatcher and the executor (one command, one machine)."""
-        from backend.server import StartupImportError, run_server
-
+        with requires_extra("serve", "service"):
+            from backend.server import StartupImportError, run_server
+        chosen = executor.value if executor else os.environ.get("ALEC_EXECUTOR", "local").lower()
+        if chosen == ExecutorKind.ray.value and find_spec("ray") is None:
+            needs_extra("serve --executor ray", "ray")
         try:
             run_server(
                 host=host,
@@ -94,7 +99,8 @@ def register(app: typer.Typer) -> None:
         name: Annotated[str | None, typer.Option(help="A label for the token.")] = None,
     ) -> None:
         """Create an API token; it is printed once, alone on the last line (stored hashed)."""
-        from backend.server import create_token
+        with requires_extra("token create", "service"):
+            from backend.server import create_token
 
         rec, token = create_token(role=role.value, name=name)
         typer.echo(f"created {role.value} token {rec.id}; it is shown only once:", err=True)
