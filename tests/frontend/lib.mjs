@@ -189,13 +189,3 @@ export function presetColour(name) {
   const lab = JSON.parse(readFileSync(join(frontendDir, 'src', 'generated', 'paper.json'), 'utf8'));
   return lab.preset_colors[name];
 }
-
-/** A list of checks: `check(ok, what)` logs the outcome and keeps what failed in `failures`. */
-export function checks(log = console.log) {
-  const failures = [];
-  const check = (ok, what) => {
-    log(ok ? 'ok  ' : 'FAIL', what);
-    if (!ok) failures.push(what);
-  };
-  return { check, failures };
-}
