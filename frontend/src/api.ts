@@ -1,6 +1,11 @@
 // The typed HTTP client. Every type comes from src/generated/api.ts (openapi-typescript over the
 // backend's openapi.json); paths are checked against the generated `paths` at compile time.
-import type { components, operations, paths } from './generated/api';
+import {
+  experimentPublicStatusValues,
+  type components,
+  type operations,
+  type paths,
+} from './generated/api';
 
 type Schemas = components['schemas'];
 export type Experiment = Schemas['ExperimentPublic'];
@@ -35,13 +40,8 @@ export type StudySetting = Schemas['SettingPublic'];
 export type StudyPage = Schemas['StudiesPublic'];
 export type ValidationProblem = Schemas['ValidationProblem'];
 
-export const STATUSES: readonly ExperimentStatus[] = [
-  'queued',
-  'running',
-  'completed',
-  'failed',
-  'cancelled',
-];
+/** Every experiment status, in the order the backend declares them. */
+export const STATUSES: readonly ExperimentStatus[] = experimentPublicStatusValues;
 export const TERMINAL: ReadonlySet<string> = new Set(['completed', 'failed', 'cancelled']);
 
 /** A non-2xx answer; `body` is the parsed JSON (a Message or a ValidationProblem) if any. */

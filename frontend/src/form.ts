@@ -80,81 +80,159 @@ export interface SubmitFormOptions {
   initialPreset?: string;
 }
 
-export function submitForm(presets: Preset[], opts: SubmitFormOptions): HTMLFormElement {
-  const fields = new Map<string, Field>();
-  const general = h('div', { class: 'form-general', role: 'alert', 'aria-live': 'polite' });
-  const done = h('div', { class: 'form-done', 'aria-live': 'polite' });
+const domId = (key: string) => key.replace(/\W/g, '-');
 
-  const register = (key: string, wrap: HTMLElement, input?: HTMLElement): Field => {
-    const error = h('div', { class: 'field-error', 'data-error-for': key, id: `err-${key.replace(/\W/g, '-')}` });
+/** The form's fields by dotted key, each with its error slot, and the form-wide alert. */
+class FieldErrors {
+  readonly fields = new Map<string, Field>();
+  readonly general = h('div', { class: 'form-general', role: 'alert', 'aria-live': 'polite' });
+
+  register(key: string, wrap: HTMLElement, input?: HTMLElement): Field {
+    const error = h('div', { class: 'field-error', 'data-error-for': key, id: `err-${domId(key)}` });
     wrap.append(error);
     wrap.dataset.field = key;
     if (input) input.setAttribute('aria-describedby', error.id);
     const f = { key, wrap, input, error };
-    fields.set(key, f);
+    this.fields.set(key, f);
     return f;
-  };
+  }
 
-  const labelled = (key: string, label: string, input: HTMLElement, extra?: HTMLElement | null) => {
-    const id = `f-${key.replace(/\W/g, '-')}`;
+  /** A labelled input with its help (description and bounds) and error slot. */
+  labelled(key: string, label: string, input: HTMLElement, extra?: HTMLElement | null): HTMLElement {
+    const id = `f-${domId(key)}`;
     input.id = id;
     input.setAttribute('name', key);
     const help = fieldHelp(key);
     const wrap = h('div', { class: 'field' }, h('label', { for: id }, label), input, extra ?? null, help);
-    register(key, wrap, input);
+    this.register(key, wrap, input);
     if (help) input.setAttribute('aria-describedby', `${help.id} ${input.getAttribute('aria-describedby') ?? ''}`.trim());
     return wrap;
-  };
+  }
 
-  // -- preset --------------------------------------------------------------------------------
-  const presetSelect = h('select', null,
-    presets.map((p) => h('option', { value: p.name }, `${p.name} — ${p.paper_ref}`)));
-  const initial = presets.find((p) => p.name === opts.initialPreset) ?? presets.find((p) => p.name === 'ebii') ?? presets[0];
-  if (initial) presetSelect.value = initial.name;
-  const presetDesc = h('div', { class: 'field-help' });
+  forget(prefix: string): void {
+    for (const k of [...this.fields.keys()]) if (k.startsWith(prefix)) this.fields.delete(k);
+  }
 
-  // -- name, numbers, world ------------------------------------------------------------------
-  const nameInput = h('input', { type: 'text', autocomplete: 'off', maxlength: 200 });
-  const numberInputs = new Map<string, HTMLInputElement>();
-  const numbers = NUMBERS.map((n) => {
-    const input = h('input', { type: 'number', inputmode: 'numeric', step: 1, placeholder: n.placeholder });
-    numberInputs.set(n.key, input);
-    return labelled(n.key, n.label, input);
-  });
-  const protocolBtn = h('button', {
-    class: 'btn small', type: 'button', 'data-action': 'paper-protocol',
-    title: 'Fill in the paper’s protocol (§5.3)',
-  }, `Paper protocol: ${PAPER_PROTOCOL.trials} × ${PAPER_PROTOCOL.steps.toLocaleString('en-US')} steps, period ${PAPER_PROTOCOL.period.toLocaleString('en-US')}`);
-  protocolBtn.addEventListener('click', () => {
-    for (const k of ['trials', 'steps', 'period'] as const) {
-      const input = numberInputs.get(k);
-      if (input) input.value = String(PAPER_PROTOCOL[k]);
+  clear(): void {
+    for (const f of this.fields.values()) {
+      f.error.textContent = '';
+      f.wrap.classList.remove('invalid');
+      f.input?.removeAttribute('aria-invalid');
     }
-  });
-  const worldSelect = h('select', null, h('option', { value: '' }, 'default (server)'),
-    LAB.worlds.map((w) => h('option', { value: w }, w)));
+    this.general.replaceChildren();
+  }
 
-  // -- controller spec ------------------------------------------------------------------------
-  const specBox = h('div', { class: 'spec-fields' });
-  const jsonArea = h('textarea', { rows: 14, spellcheck: 'false', class: 'mono' });
-  const modeFields = h('input', { type: 'radio', name: 'spec-mode', value: 'fields', checked: true });
-  const modeJson = h('input', { type: 'radio', name: 'spec-mode', value: 'json' });
-  const modified = h('span', { class: 'muted small' });
-  const details = h('details', { class: 'spec' },
-    h('summary', null, 'Controller spec ', modified),
-    h('div', { class: 'spec-mode' },
-      h('label', null, modeFields, ' fields'), h('label', null, modeJson, ' JSON')),
-    specBox);
-  const jsonWrap = h('div', { class: 'field', hidden: true }, jsonArea);
-  details.append(jsonWrap);
-  register('controller', details, jsonArea);
+  /** Each message beside its field (`onField` is told of each key shown), the rest on top;
+   * focuses the first field in error. */
+  show(byField: Map<string, string[]>, generalMsgs: string[], onField: (key: string) => void): void {
+    let first: Field | null = null;
+    for (const [key, msgs] of byField) {
+      const f = this.fields.get(key);
+      if (!f) continue;
+      f.error.textContent = msgs.join('; ');
+      f.wrap.classList.add('invalid');
+      f.input?.setAttribute('aria-invalid', 'true');
+      onField(key);
+      first ??= f;
+    }
+    if (generalMsgs.length) this.general.append(h('div', { class: 'alert error' }, generalMsgs.join('; ')));
+    (first?.input ?? null)?.focus({ preventScroll: true });
+    (first?.wrap ?? this.general).scrollIntoView({ block: 'nearest' });
+  }
+}
 
-  let leafKeys: { key: string; value: Json; input: HTMLInputElement | HTMLSelectElement }[] = [];
-  let presetSpec: Json = null;
+/** The input of one leaf of a controller spec: a select for an enum, a checkbox, a number, or
+ * text (JSON text for lists and null). */
+function leafInput(v: Json, meta: FieldMeta | undefined): HTMLInputElement | HTMLSelectElement {
+  if (meta?.enum && typeof v === 'string') {
+    const select = h('select', null, meta.enum.map((o) => h('option', { value: o }, o)));
+    select.value = v;
+    return select;
+  }
+  if (typeof v === 'boolean') return h('input', { type: 'checkbox', checked: v });
+  if (typeof v === 'number') {
+    return h('input', { type: 'number', step: 'any', value: v, min: meta?.minimum ?? null, max: meta?.maximum ?? null });
+  }
+  const input = h('input', { type: 'text', value: v === null || typeof v === 'string' ? (v ?? '') : JSON.stringify(v), 'data-json': typeof v !== 'string' ? 'true' : null });
+  if (v === null) input.placeholder = 'null';
+  return input;
+}
 
-  const buildSpecFields = (spec: Json) => {
-    for (const k of [...fields.keys()]) if (k.startsWith('controller.')) fields.delete(k);
-    leafKeys = [];
+interface Leaf {
+  key: string;
+  value: Json;
+  input: HTMLInputElement | HTMLSelectElement;
+}
+
+/** What a leaf's input says; `bad` collects inputs that are not valid JSON. */
+function leafValue({ key, value, input }: Leaf, bad: Map<string, string>): Json {
+  if (input instanceof HTMLInputElement && input.type === 'checkbox') return input.checked;
+  if (input instanceof HTMLInputElement && input.type === 'number') {
+    const v = input.value === '' ? null : Number(input.value);
+    return typeof v === 'number' && !Number.isFinite(v) ? input.value : v;
+  }
+  if (input.dataset.json) {
+    const text = input.value.trim();
+    try {
+      return text === '' ? null : (JSON.parse(text) as Json);
+    } catch {
+      bad.set(key, 'not valid JSON (lists look like ["energy", "welfare"])');
+      return value;
+    }
+  }
+  return input.value;
+}
+
+/** The spec the leaves say, nested by their dotted keys (less the leading `controller`). */
+function readLeaves(leaves: Leaf[], bad: Map<string, string>): Json {
+  const out: Record<string, Json> = {};
+  for (const leaf of leaves) {
+    const v = leafValue(leaf, bad);
+    const path = leaf.key.split('.').slice(1);
+    let o = out;
+    for (const p of path.slice(0, -1)) o = (o[p] ??= {}) as Record<string, Json>;
+    o[path[path.length - 1]] = v;
+  }
+  return out;
+}
+
+/** The controller spec editor: one input per leaf of the spec, grouped by its first key, or the
+ * spec as JSON text. */
+class SpecEditor {
+  readonly specBox = h('div', { class: 'spec-fields' });
+  readonly jsonArea = h('textarea', { rows: 14, spellcheck: 'false', class: 'mono' });
+  readonly modeFields = h('input', { type: 'radio', name: 'spec-mode', value: 'fields', checked: true });
+  readonly modeJson = h('input', { type: 'radio', name: 'spec-mode', value: 'json' });
+  readonly modified = h('span', { class: 'muted small' });
+  readonly details: HTMLDetailsElement;
+  private readonly jsonWrap = h('div', { class: 'field', hidden: true }, this.jsonArea);
+  private leaves: Leaf[] = [];
+
+  constructor(
+    private readonly errors: FieldErrors,
+    private readonly onChange: () => void,
+  ) {
+    this.details = h('details', { class: 'spec' },
+      h('summary', null, 'Controller spec ', this.modified),
+      h('div', { class: 'spec-mode' },
+        h('label', null, this.modeFields, ' fields'), h('label', null, this.modeJson, ' JSON')),
+      this.specBox);
+    this.details.append(this.jsonWrap);
+    errors.register('controller', this.details, this.jsonArea);
+    this.modeFields.addEventListener('change', () => this.setMode(false));
+    this.modeJson.addEventListener('change', () => this.setMode(true));
+    this.jsonArea.addEventListener('input', onChange);
+  }
+
+  /** Inputs for every leaf of `spec` (and the JSON text). */
+  load(spec: Json): void {
+    this.buildFields(spec);
+    this.jsonArea.value = JSON.stringify(spec, null, 2);
+  }
+
+  private buildFields(spec: Json): void {
+    this.errors.forget('controller.');
+    this.leaves = [];
     const groups = new Map<string, HTMLElement>();
     const groupOf = (name: string) => {
       let g = groups.get(name);
@@ -170,173 +248,170 @@ export function submitForm(presets: Preset[], opts: SubmitFormOptions): HTMLForm
         return;
       }
       const key = ['controller', ...path].join('.');
-      const meta = FIELDS[key];
-      let input: HTMLInputElement | HTMLSelectElement;
-      if (meta?.enum && typeof v === 'string') {
-        input = h('select', null, meta.enum.map((o) => h('option', { value: o }, o)));
-        input.value = v;
-      } else if (typeof v === 'boolean') {
-        input = h('input', { type: 'checkbox', checked: v });
-      } else if (typeof v === 'number') {
-        input = h('input', { type: 'number', step: 'any', value: v, min: meta?.minimum ?? null, max: meta?.maximum ?? null });
-      } else {
-        input = h('input', { type: 'text', value: v === null || typeof v === 'string' ? (v ?? '') : JSON.stringify(v), 'data-json': typeof v !== 'string' ? 'true' : null });
-        if (v === null) input.placeholder = 'null';
-      }
-      input.addEventListener('input', refreshModified);
-      input.addEventListener('change', refreshModified);
-      leafKeys.push({ key, value: v, input });
+      const input = leafInput(v, FIELDS[key]);
+      input.addEventListener('input', this.onChange);
+      input.addEventListener('change', this.onChange);
+      this.leaves.push({ key, value: v, input });
       const label = path.length > 1 ? path.slice(1).join('.') : path[0];
-      groupOf(path.length > 1 ? path[0] : 'controller').append(labelled(key, label, input));
+      groupOf(path.length > 1 ? path[0] : 'controller').append(this.errors.labelled(key, label, input));
     };
     walk(spec, []);
-    clear(specBox, [...groups.values()]);
-  };
-
-  /** The spec as the inputs say; `bad` collects inputs that are not valid JSON. */
-  const readFields = (bad: Map<string, string>): Json => {
-    const out: Record<string, Json> = {};
-    for (const { key, value, input } of leafKeys) {
-      let v: Json;
-      if (input instanceof HTMLInputElement && input.type === 'checkbox') v = input.checked;
-      else if (input instanceof HTMLInputElement && input.type === 'number') {
-        v = input.value === '' ? null : Number(input.value);
-        if (typeof v === 'number' && !Number.isFinite(v)) v = input.value;
-      } else if (input.dataset.json) {
-        const text = input.value.trim();
-        try {
-          v = text === '' ? null : (JSON.parse(text) as Json);
-        } catch {
-          bad.set(key, 'not valid JSON (lists look like ["energy", "welfare"])');
-          v = value;
-        }
-      } else v = input.value;
-      const path = key.split('.').slice(1);
-      let o = out;
-      for (const p of path.slice(0, -1)) o = (o[p] ??= {}) as Record<string, Json>;
-      o[path[path.length - 1]] = v;
-    }
-    return out;
-  };
-
-  const readSpec = (bad: Map<string, string>): Json => {
-    if (!modeJson.checked) return readFields(bad);
-    try {
-      return JSON.parse(jsonArea.value) as Json;
-    } catch (err) {
-      bad.set('controller', `not valid JSON: ${(err as Error).message}`);
-      return presetSpec;
-    }
-  };
-
-  function refreshModified() {
-    const spec = readSpec(new Map());
-    modified.textContent = deepEqual(spec, presetSpec) ? `(preset ${presetSelect.value}, unchanged)` : '(modified: submitted as a custom controller)';
+    clear(this.specBox, [...groups.values()]);
   }
 
-  const setMode = (json: boolean) => {
-    if (json) jsonArea.value = JSON.stringify(readFields(new Map()), null, 2);
+  /** The spec as the editor says; `bad` collects what is not valid JSON (then `fallback`). */
+  read(bad: Map<string, string>, fallback: Json): Json {
+    if (!this.modeJson.checked) return readLeaves(this.leaves, bad);
+    try {
+      return JSON.parse(this.jsonArea.value) as Json;
+    } catch (err) {
+      bad.set('controller', `not valid JSON: ${(err as Error).message}`);
+      return fallback;
+    }
+  }
+
+  private setMode(json: boolean): void {
+    if (json) this.jsonArea.value = JSON.stringify(readLeaves(this.leaves, new Map()), null, 2);
     else {
       try {
-        buildSpecFields(JSON.parse(jsonArea.value) as Json);
+        this.buildFields(JSON.parse(this.jsonArea.value) as Json);
       } catch {
-        modeJson.checked = true;
+        this.modeJson.checked = true;
         return;
       }
     }
-    specBox.hidden = json;
-    jsonWrap.hidden = !json;
-    refreshModified();
+    this.specBox.hidden = json;
+    this.jsonWrap.hidden = !json;
+    this.onChange();
+  }
+}
+
+/** The top-level number inputs by key. */
+function numberInputs(errors: FieldErrors): { inputs: Map<string, HTMLInputElement>; wraps: HTMLElement[] } {
+  const inputs = new Map<string, HTMLInputElement>();
+  const wraps = NUMBERS.map((n) => {
+    const input = h('input', { type: 'number', inputmode: 'numeric', step: 1, placeholder: n.placeholder });
+    inputs.set(n.key, input);
+    return errors.labelled(n.key, n.label, input);
+  });
+  return { inputs, wraps };
+}
+
+/** The button that fills in the paper's protocol. */
+function protocolButton(inputs: Map<string, HTMLInputElement>): HTMLButtonElement {
+  const btn = h('button', {
+    class: 'btn small', type: 'button', 'data-action': 'paper-protocol',
+    title: 'Fill in the paper’s protocol (§5.3)',
+  }, `Paper protocol: ${PAPER_PROTOCOL.trials} × ${PAPER_PROTOCOL.steps.toLocaleString('en-US')} steps, period ${PAPER_PROTOCOL.period.toLocaleString('en-US')}`);
+  btn.addEventListener('click', () => {
+    for (const k of ['trials', 'steps', 'period'] as const) {
+      const input = inputs.get(k);
+      if (input) input.value = String(PAPER_PROTOCOL[k]);
+    }
+  });
+  return btn;
+}
+
+/** The POST body: the preset's name if the spec is unchanged, else the spec itself; empty
+ * numbers are left to the server's defaults. */
+function requestBody(
+  spec: Json, presetSpec: Json, preset: string, name: string,
+  numbers: Map<string, HTMLInputElement>, world: string,
+): Record<string, unknown> {
+  const body: Record<string, unknown> = {};
+  if (deepEqual(spec, presetSpec)) body.preset = preset;
+  else body.controller = spec;
+  if (name.trim()) body.name = name.trim();
+  for (const [key, input] of numbers) {
+    const raw = input.value.trim();
+    // A number input reports '' for unparsable text too: `validity.badInput` tells them apart.
+    if (raw === '' && !input.validity.badInput) continue;
+    body[key] = raw === '' ? 'not a number' : Number(raw);
+  }
+  if (world) body.world = world;
+  return body;
+}
+
+/** A refused submission's messages: the 422 problems by field, an auth hint, or the error. */
+function failureMessages(err: unknown, keys: Iterable<string>): { byField: Map<string, string[]>; general: string[] } {
+  if (err instanceof ApiError && err.status === 422) {
+    const { byField, general } = mapProblems(err.problems, keys);
+    return { byField, general: general.length || byField.size ? general : [err.message] };
+  }
+  if (err instanceof ApiError && (err.status === 401 || err.status === 403)) {
+    document.dispatchEvent(new CustomEvent('alec:auth-error'));
+    return { byField: new Map(), general: [`${err.message} — writes need a token: run \`alec token create --role submit\` and paste it in the Token field at the top.`] };
+  }
+  return { byField: new Map(), general: [err instanceof Error ? err.message : String(err)] };
+}
+
+export function submitForm(presets: Preset[], opts: SubmitFormOptions): HTMLFormElement {
+  const errors = new FieldErrors();
+  const done = h('div', { class: 'form-done', 'aria-live': 'polite' });
+
+  const presetSelect = h('select', null,
+    presets.map((p) => h('option', { value: p.name }, `${p.name} — ${p.paper_ref}`)));
+  const initial = presets.find((p) => p.name === opts.initialPreset) ?? presets.find((p) => p.name === 'ebii') ?? presets[0];
+  if (initial) presetSelect.value = initial.name;
+  const presetDesc = h('div', { class: 'field-help' });
+  const nameInput = h('input', { type: 'text', autocomplete: 'off', maxlength: 200 });
+  const numbers = numberInputs(errors);
+  const worldSelect = h('select', null, h('option', { value: '' }, 'default (server)'),
+    LAB.worlds.map((w) => h('option', { value: w }, w)));
+
+  let presetSpec: Json = null;
+  const refreshModified = () => {
+    const spec = editor.read(new Map(), presetSpec);
+    editor.modified.textContent = deepEqual(spec, presetSpec) ? `(preset ${presetSelect.value}, unchanged)` : '(modified: submitted as a custom controller)';
   };
-  modeFields.addEventListener('change', () => setMode(false));
-  modeJson.addEventListener('change', () => setMode(true));
-  jsonArea.addEventListener('input', refreshModified);
+  const editor = new SpecEditor(errors, refreshModified);
 
   const onPreset = () => {
     const p = presets.find((x) => x.name === presetSelect.value);
     if (!p) return;
     presetSpec = p.spec as unknown as Json;
     clear(presetDesc, h('span', { class: 'swatch', style: `background:${controllerColor(p.name)}` }), ` ${p.description}`);
-    buildSpecFields(presetSpec);
-    jsonArea.value = JSON.stringify(presetSpec, null, 2);
+    editor.load(presetSpec);
     nameInput.placeholder = p.name;
     refreshModified();
   };
   presetSelect.addEventListener('change', onPreset);
 
-  // -- errors ---------------------------------------------------------------------------------
-  const clearErrors = () => {
-    for (const f of fields.values()) {
-      f.error.textContent = '';
-      f.wrap.classList.remove('invalid');
-      f.input?.removeAttribute('aria-invalid');
-    }
-    general.replaceChildren();
-  };
-  const showErrors = (byField: Map<string, string[]>, generalMsgs: string[]) => {
-    let first: Field | null = null;
-    for (const [key, msgs] of byField) {
-      const f = fields.get(key);
-      if (!f) continue;
-      f.error.textContent = msgs.join('; ');
-      f.wrap.classList.add('invalid');
-      f.input?.setAttribute('aria-invalid', 'true');
-      if (key.startsWith('controller')) details.open = true;
-      first ??= f;
-    }
-    if (generalMsgs.length) general.append(h('div', { class: 'alert error' }, generalMsgs.join('; ')));
-    (first?.input ?? null)?.focus({ preventScroll: true });
-    (first?.wrap ?? general).scrollIntoView({ block: 'nearest' });
-  };
+  const showErrors = (byField: Map<string, string[]>, general: string[]) =>
+    errors.show(byField, general, (key) => {
+      if (key.startsWith('controller')) editor.details.open = true;
+    });
 
-  // -- submit ---------------------------------------------------------------------------------
   const submit = h('button', { class: 'btn primary', type: 'submit' }, 'Queue experiment');
   const form = h('form', { class: 'submit-form', novalidate: true, 'aria-label': 'New experiment' },
-    general,
-    labelled('preset', 'Controller preset', presetSelect, presetDesc),
-    labelled('name', 'Name', nameInput),
-    h('div', { class: 'protocol-row' }, protocolBtn),
-    h('div', { class: 'field-row' }, numbers),
-    labelled('world', 'World', worldSelect),
-    details,
+    errors.general,
+    errors.labelled('preset', 'Controller preset', presetSelect, presetDesc),
+    errors.labelled('name', 'Name', nameInput),
+    h('div', { class: 'protocol-row' }, protocolButton(numbers.inputs)),
+    h('div', { class: 'field-row' }, numbers.wraps),
+    errors.labelled('world', 'World', worldSelect),
+    editor.details,
     h('div', { class: 'form-actions' }, submit, done));
 
   form.addEventListener('submit', async (ev) => {
     ev.preventDefault();
-    clearErrors();
+    errors.clear();
     done.textContent = '';
     const local = new Map<string, string>();
-    const spec = readSpec(local);
+    const spec = editor.read(local, presetSpec);
     if (local.size) {
       showErrors(new Map([...local].map(([k, v]) => [k, [v]])), []);
       return;
     }
-    const body: Record<string, unknown> = {};
-    if (deepEqual(spec, presetSpec)) body.preset = presetSelect.value;
-    else body.controller = spec;
-    if (nameInput.value.trim()) body.name = nameInput.value.trim();
-    for (const [key, input] of numberInputs) {
-      const raw = input.value.trim();
-      // A number input reports '' for unparsable text too: `validity.badInput` tells them apart.
-      if (raw === '' && !input.validity.badInput) continue;
-      body[key] = raw === '' ? 'not a number' : Number(raw);
-    }
-    if (worldSelect.value) body.world = worldSelect.value;
+    const body = requestBody(spec, presetSpec, presetSelect.value, nameInput.value, numbers.inputs, worldSelect.value);
     submit.disabled = true;
     try {
       const exp = await api.createExperiment(body as ExperimentCreate, { token: getToken() });
       done.replaceChildren(h('span', { class: 'ok' }, 'Queued '), h('a', { href: `#/experiments/${exp.id}` }, `#${exp.id} ${exp.name}`));
       opts.onCreated(exp);
     } catch (err) {
-      if (err instanceof ApiError && err.status === 422) {
-        const { byField, general: g } = mapProblems(err.problems, fields.keys());
-        showErrors(byField, g.length || byField.size ? g : [err.message]);
-      } else if (err instanceof ApiError && (err.status === 401 || err.status === 403)) {
-        document.dispatchEvent(new CustomEvent('alec:auth-error'));
-        showErrors(new Map(), [`${err.message} — writes need a token: run \`alec token create --role submit\` and paste it in the Token field at the top.`]);
-      } else {
-        showErrors(new Map(), [err instanceof Error ? err.message : String(err)]);
-      }
+      const { byField, general } = failureMessages(err, errors.fields.keys());
+      showErrors(byField, general);
     } finally {
       submit.disabled = false;
     }

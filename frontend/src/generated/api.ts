@@ -5311,3 +5311,41 @@ export interface operations {
         };
     };
 }
+type FlattenedDeepRequired<T> = {
+    [K in keyof T]-?: FlattenedDeepRequired<T[K] extends unknown[] | undefined | null ? Extract<T[K], unknown[]>[number] : T[K]>;
+};
+type ReadonlyArray<T> = [
+    Exclude<T, undefined>
+] extends [
+    unknown[]
+] ? Readonly<Exclude<T, undefined>> : Readonly<Exclude<T, undefined>[]>;
+export const pathsApiExperimentsGetParametersQueryStatusAnyOf0Values: ReadonlyArray<FlattenedDeepRequired<paths>["/api/experiments"]["get"]["parameters"]["query"]["status"]> = ["queued", "running", "completed", "failed", "cancelled"];
+export const pathsApiExperimentsExperiment_idEventsGetResponses200ContentTextEventStreamTypeValues: ReadonlyArray<FlattenedDeepRequired<paths>["/api/experiments/{experiment_id}/events"]["get"]["responses"]["200"]["content"]["text/event-stream"]["type"]> = ["created", "progress", "deleted", "study"];
+export const pathsApiEventsGetResponses200ContentTextEventStreamTypeValues: ReadonlyArray<FlattenedDeepRequired<paths>["/api/events"]["get"]["responses"]["200"]["content"]["text/event-stream"]["type"]> = ["created", "progress", "deleted", "study"];
+export const behaviourSpecAvoid_clearValues: ReadonlyArray<FlattenedDeepRequired<components>["schemas"]["BehaviourSpec"]["avoid_clear"]> = ["forward", "still"];
+export const claimCheckPublicOutcomeValues: ReadonlyArray<FlattenedDeepRequired<components>["schemas"]["ClaimCheckPublic"]["outcome"]> = ["pass", "fail", "inconclusive", "not run"];
+export const claimPublicVerdictValues: ReadonlyArray<FlattenedDeepRequired<components>["schemas"]["ClaimPublic"]["verdict"]> = ["reproduced", "not reproduced", "inconclusive", "not run"];
+export const cognitiveSpecVersionValues: ReadonlyArray<FlattenedDeepRequired<components>["schemas"]["CognitiveSpec"]["version"]> = ["I", "II"];
+export const cognitiveSpecSuccess_windowValues: ReadonlyArray<FlattenedDeepRequired<components>["schemas"]["CognitiveSpec"]["success_window"]> = ["trigger", "interval"];
+export const comparisonVerdictValues: ReadonlyArray<FlattenedDeepRequired<components>["schemas"]["Comparison"]["verdict"]> = ["different", "same", "inconclusive", "too few trials"];
+export const controllerSpecSelectorValues: ReadonlyArray<FlattenedDeepRequired<components>["schemas"]["ControllerSpec"]["selector"]> = ["boltzmann", "random", "scripted"];
+export const curvesPublicStatusValues: ReadonlyArray<FlattenedDeepRequired<components>["schemas"]["CurvesPublic"]["status"]> = ["queued", "running", "completed", "failed", "cancelled"];
+export const experimentCreatePresetValues: ReadonlyArray<FlattenedDeepRequired<components>["schemas"]["ExperimentCreate"]["preset"]> = ["random", "ebii", "eb", "ebii-no-state", "ebii-no-state-change", "ebii-no-prediction", "ebii-no-energy", "ebii-no-welfare", "ebii-no-activity", "ebii-switch-no-state-change", "ebii-switch-no-prediction", "ebii-switch-no-energy-prediction", "ebii-switch-no-activity-prediction", "alec-i", "alec-ii", "alec-iii", "only-emotional", "only-cognitive", "no-learning", "lec", "scripted", "scripted-search"];
+export const experimentPublicStatusValues: ReadonlyArray<FlattenedDeepRequired<components>["schemas"]["ExperimentPublic"]["status"]> = ["queued", "running", "completed", "failed", "cancelled"];
+export const goalSpecModelValues: ReadonlyArray<FlattenedDeepRequired<components>["schemas"]["GoalSpec"]["model"]> = ["homeostatic", "eb"];
+export const goalSpecVariablesValues: ReadonlyArray<FlattenedDeepRequired<components>["schemas"]["GoalSpec"]["variables"]> = ["energy", "welfare", "activity"];
+export const paperPublicChosenValues: ReadonlyArray<FlattenedDeepRequired<components>["schemas"]["PaperPublic"]["chosen"]> = ["default", "ids"];
+export const paperTestVerdictValues: ReadonlyArray<FlattenedDeepRequired<components>["schemas"]["PaperTest"]["verdict"]> = ["different", "same", "inconclusive", "too few trials"];
+export const qNetSpecActivationValues: ReadonlyArray<FlattenedDeepRequired<components>["schemas"]["QNetSpec"]["activation"]> = ["sigmoid", "tanh"];
+export const qNetSpecRewardValues: ReadonlyArray<FlattenedDeepRequired<components>["schemas"]["QNetSpec"]["reward"]> = ["trigger", "interval_mean"];
+export const scriptSpecSeekValues: ReadonlyArray<FlattenedDeepRequired<components>["schemas"]["ScriptSpec"]["seek"]> = ["below", "until_target"];
+export const scriptSpecSearchValues: ReadonlyArray<FlattenedDeepRequired<components>["schemas"]["ScriptSpec"]["search"]> = ["avoid_obstacles", "seek_light", "wall_following"];
+export const scriptSpecOtherwiseValues: ReadonlyArray<FlattenedDeepRequired<components>["schemas"]["ScriptSpec"]["otherwise"]> = ["avoid_obstacles", "seek_light", "wall_following"];
+export const studyCreatePresetValues: ReadonlyArray<FlattenedDeepRequired<components>["schemas"]["StudyCreate"]["preset"]> = ["random", "ebii", "eb", "ebii-no-state", "ebii-no-state-change", "ebii-no-prediction", "ebii-no-energy", "ebii-no-welfare", "ebii-no-activity", "ebii-switch-no-state-change", "ebii-switch-no-prediction", "ebii-switch-no-energy-prediction", "ebii-switch-no-activity-prediction", "alec-i", "alec-ii", "alec-iii", "only-emotional", "only-cognitive", "no-learning", "lec", "scripted", "scripted-search"];
+export const studyCreateModeValues: ReadonlyArray<FlattenedDeepRequired<components>["schemas"]["StudyCreate"]["mode"]> = ["grid", "zip"];
+export const studyPublicStatusValues: ReadonlyArray<FlattenedDeepRequired<components>["schemas"]["StudyPublic"]["status"]> = ["queued", "running", "completed", "failed", "cancelled"];
+export const studyPublicModeValues: ReadonlyArray<FlattenedDeepRequired<components>["schemas"]["StudyPublic"]["mode"]> = ["grid", "zip"];
+export const studySummaryStatusValues: ReadonlyArray<FlattenedDeepRequired<components>["schemas"]["StudySummary"]["status"]> = ["queued", "running", "completed", "failed", "cancelled"];
+export const trialPublicStatusValues: ReadonlyArray<FlattenedDeepRequired<components>["schemas"]["TrialPublic"]["status"]> = ["queued", "running", "completed", "failed", "cancelled"];
+export const trialPublicVerificationAnyOf0Values: ReadonlyArray<FlattenedDeepRequired<components>["schemas"]["TrialPublic"]["verification"]> = ["resimulating", "verified", "mismatch"];
+export const triggerSpecModeValues: ReadonlyArray<FlattenedDeepRequired<components>["schemas"]["TriggerSpec"]["mode"]> = ["events", "interval"];

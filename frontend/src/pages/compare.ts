@@ -8,6 +8,7 @@ import {
   type CompareResponse,
   type Curves,
   type Experiment,
+  type ExperimentPage,
   type Summary,
 } from '../api';
 import { CATEGORICAL_20, controllerColor, DASHES, PRESET_COLOUR_LIMIT } from '../colors';
@@ -159,6 +160,90 @@ function verdictTable(items: Item[], results: Map<number, PairResult>): HTMLTabl
     h('tbody', null, rows));
 }
 
+/** The picker: every listed experiment with a checkbox, the baseline marked (`go` navigates). */
+function pickerTable(list: Experiment[], ids: number[], go: (next: number[]) => void): HTMLElement[] {
+  const rows = list.map((e) => {
+    const box = h('input', { type: 'checkbox', checked: ids.includes(e.id), 'aria-label': `compare experiment ${e.id}` });
+    box.addEventListener('change', () => go(box.checked ? [...ids, e.id] : ids.filter((x) => x !== e.id)));
+    const pos = ids.indexOf(e.id);
+    return h('tr', { class: pos === 0 ? 'baseline' : null, 'data-id': e.id },
+      h('td', null, box),
+      h('td', { class: 'num' }, String(e.id)),
+      h('td', null, controllerSwatch(controllerName(e)), ' ', h('a', { href: `#/experiments/${e.id}` }, e.name)),
+      h('td', null, controllerName(e)),
+      h('td', null, statusBadge(e.status)),
+      h('td', { class: 'num' }, `${e.spec.trials} × ${e.spec.steps.toLocaleString('en-US')}`),
+      h('td', null, pos === 0 ? h('strong', null, 'baseline') : pos > 0
+        ? h('button', { class: 'btn small', type: 'button', onclick: () => go([e.id, ...ids.filter((x) => x !== e.id)]) }, 'make baseline') : ''));
+  });
+  return [
+    h('p', { class: 'muted small' }, 'Tick two or more experiments. Each is tested against the baseline (the first picked). Only complete trials enter the tests.'),
+    h('div', { class: 'table-wrap scroll' }, h('table', { class: 'grid compact' },
+      h('thead', null, h('tr', null, ['', 'ID', 'Name', 'Controller', 'Status', 'Trials × steps', ''].map((c) => h('th', null, c)))),
+      h('tbody', null, rows))),
+  ];
+}
+
+/** Each experiment (from the picker's listing when it has it), its curves and summary, styled. */
+async function loadItems(ids: number[], listing: Promise<ExperimentPage>): Promise<Item[]> {
+  const known = listing.catch(() => null);
+  const loaded = await Promise.all(ids.map(async (id) => {
+    const exp = known.then((k) => k?.data.find((e) => e.id === id) ?? api.getExperiment(id));
+    const [e, curves, summary] = await Promise.all([exp, api.getCurves(id), api.getSummary(id)]);
+    return { exp: e, curves, summary };
+  }));
+  const styles = styleItems(loaded.map((l) => l.exp));
+  return loaded.map((l, i) => ({ ...l, label: `#${l.exp.id} ${l.exp.name}`, ...styles[i] }));
+}
+
+/** The tests, baseline vs each other experiment not in `results` yet, TEST_CONCURRENCY at a
+ * time; each outcome (or error) goes into `results`. Stops taking new ones once `alive()` is false. */
+function runTests(items: Item[], results: Map<number, PairResult>, permutations: number, alive: () => boolean): Promise<void[]> {
+  const queue = items.slice(1).filter((it) => !results.has(it.exp.id));
+  const worker = async () => {
+    for (let it = queue.shift(); it && alive(); it = queue.shift()) {
+      try {
+        const r = await api.compare({ experiments: [items[0].exp.id, it.exp.id], permutations, seed: 0 });
+        results.set(it.exp.id, r);
+      } catch (err) {
+        results.set(it.exp.id, err as Error);
+      }
+    }
+  };
+  return Promise.all(Array.from({ length: TEST_CONCURRENCY }, worker));
+}
+
+/** The paper's tables with a row for some experiment, then the other experiments in one table. */
+function summaryTables(items: Item[]): { title: string; el: HTMLTableElement }[] {
+  const tables: { title: string; el: HTMLTableElement }[] = [];
+  const inPaper = new Set<number>();
+  for (const t of LAB.tables) {
+    const el = paperTable(t, items);
+    if (!el) continue;
+    el.querySelectorAll<HTMLElement>('tr[data-id]').forEach((tr) => inPaper.add(Number(tr.dataset.id)));
+    tables.push({ title: `Table ${t.number}: ${t.caption}`, el });
+  }
+  const other = otherTable(items.filter((i) => !inPaper.has(i.exp.id)));
+  if (other) tables.push({ title: inPaper.size ? 'Other experiments (no paper row)' : 'Summary', el: other });
+  return tables;
+}
+
+/** How the experiments differ besides the controller, if they do. */
+function warningsBox(warnings: string[], base: Item): HTMLElement | null {
+  return warnings.length ? h('div', { class: 'alert warn', role: 'alert', 'data-testid': 'compare-warnings' },
+    h('strong', null, `These experiments differ besides the controller (baseline ${base.label}):`),
+    h('ul', null, warnings.map((w) => h('li', null, w)))) : null;
+}
+
+/** The summary card: each table with its CSV button. */
+function summaryCard(items: Item[], tables: { title: string; el: HTMLTableElement }[], ids: number[]): HTMLElement {
+  const s0 = items[0].summary;
+  return card(['Summary beside the paper ', h('span', { class: 'muted small' }, `each trial's mean over its last ${s0.last_steps.toLocaleString('en-US')} steps; mean ± 95 % CI across trials`)],
+    tables.map((t, i) => h('div', { class: 'paper-block' },
+      h('div', { class: 'paper-block-head' }, h('h3', null, t.title), csvButton(`compare-${ids.join('-')}-${i + 1}.csv`, () => t.el)),
+      h('div', { class: 'table-wrap' }, t.el))), [], { 'data-testid': 'paper-tables' });
+}
+
 export const comparePage: Page = (root, route) => {
   let alive = true;
   let ids = parseIds(route.query.get('ids'));
@@ -181,26 +266,7 @@ export const comparePage: Page = (root, route) => {
   // The picker's list doubles as the experiments' records (one request instead of one each).
   const listing = api.listExperiments({ limit: 200 });
   listing.then((page) => {
-    if (!alive) return;
-    const rows = page.data.map((e) => {
-      const box = h('input', { type: 'checkbox', checked: ids.includes(e.id), 'aria-label': `compare experiment ${e.id}` });
-      box.addEventListener('change', () => go(box.checked ? [...ids, e.id] : ids.filter((x) => x !== e.id)));
-      const pos = ids.indexOf(e.id);
-      return h('tr', { class: pos === 0 ? 'baseline' : null, 'data-id': e.id },
-        h('td', null, box),
-        h('td', { class: 'num' }, String(e.id)),
-        h('td', null, controllerSwatch(controllerName(e)), ' ', h('a', { href: `#/experiments/${e.id}` }, e.name)),
-        h('td', null, controllerName(e)),
-        h('td', null, statusBadge(e.status)),
-        h('td', { class: 'num' }, `${e.spec.trials} × ${e.spec.steps.toLocaleString('en-US')}`),
-        h('td', null, pos === 0 ? h('strong', null, 'baseline') : pos > 0
-          ? h('button', { class: 'btn small', type: 'button', onclick: () => go([e.id, ...ids.filter((x) => x !== e.id)]) }, 'make baseline') : ''));
-    });
-    clear(pickerSlot,
-      h('p', { class: 'muted small' }, 'Tick two or more experiments. Each is tested against the baseline (the first picked). Only complete trials enter the tests.'),
-      h('div', { class: 'table-wrap scroll' }, h('table', { class: 'grid compact' },
-        h('thead', null, h('tr', null, ['', 'ID', 'Name', 'Controller', 'Status', 'Trials × steps', ''].map((c) => h('th', null, c)))),
-        h('tbody', null, rows))));
+    if (alive) clear(pickerSlot, pickerTable(page.data, ids, (next) => go(next)));
   }, (err: Error) => alive && clear(pickerSlot, errorBox(err.message)));
 
   if (ids.length < 2) {
@@ -219,14 +285,7 @@ export const comparePage: Page = (root, route) => {
     const checking = api.compareCheck(ids);
     checking.catch(() => {}); // awaited below; an early rejection is not unhandled
     try {
-      const known = listing.catch(() => null);
-      const loaded = await Promise.all(ids.map(async (id) => {
-        const exp = known.then((k) => k?.data.find((e) => e.id === id) ?? api.getExperiment(id));
-        const [e, curves, summary] = await Promise.all([exp, api.getCurves(id), api.getSummary(id)]);
-        return { exp: e, curves, summary };
-      }));
-      const styles = styleItems(loaded.map((l) => l.exp));
-      items = loaded.map((l, i) => ({ ...l, label: `#${l.exp.id} ${l.exp.name}`, ...styles[i] }));
+      items = await loadItems(ids, listing);
     } catch (err) {
       if (alive) clear(resultsSlot, errorBox(`Could not load the experiments: ${(err as Error).message}`));
       return;
@@ -243,48 +302,22 @@ export const comparePage: Page = (root, route) => {
     }
     if (!alive) return;
     for (const p of check.pairs) if (!p.testable) results.set(p.experiment, { notTested: [...p.problems, ...p.warnings] });
-    // The tests, baseline vs each other experiment, TEST_CONCURRENCY at a time, started before
-    // the charts are drawn: a cold test is CPU-bound on the server, a cached one a lookup.
-    const queue = items.slice(1).filter((it) => !results.has(it.exp.id));
-    const worker = async () => {
-      for (let it = queue.shift(); it && alive; it = queue.shift()) {
-        try {
-          const r = await api.compare({ experiments: [items[0].exp.id, it.exp.id], permutations, seed: 0 });
-          results.set(it.exp.id, r);
-        } catch (err) {
-          results.set(it.exp.id, err as Error);
-        }
-      }
-    };
-    const testing = Promise.all(Array.from({ length: TEST_CONCURRENCY }, worker));
+    // The tests start before the charts are drawn: a cold test is CPU-bound on the server, a
+    // cached one a lookup.
+    const testing = runTests(items, results, permutations, () => alive);
     const warnings = check.pairs.flatMap((p) => [...(p.testable ? [] : p.problems), ...p.warnings]);
     const verdictSlot = h('div', { class: 'table-wrap' });
     let verdictEl: HTMLTableElement | null = null;
-    const tables: { title: string; el: HTMLTableElement }[] = [];
 
     await measureRender('compare', () => {
       const chartsSlot = h('div');
-      const inPaper = new Set<number>();
-      for (const t of LAB.tables) {
-        const el = paperTable(t, items);
-        if (!el) continue;
-        el.querySelectorAll<HTMLElement>('tr[data-id]').forEach((tr) => inPaper.add(Number(tr.dataset.id)));
-        tables.push({ title: `Table ${t.number}: ${t.caption}`, el });
-      }
-      const other = otherTable(items.filter((i) => !inPaper.has(i.exp.id)));
-      if (other) tables.push({ title: inPaper.size ? 'Other experiments (no paper row)' : 'Summary', el: other });
-      const s0 = items[0].summary;
+      const tables = summaryTables(items);
       verdictEl = verdictTable(items, results);
       clear(verdictSlot, verdictEl);
       clear(resultsSlot,
-        warnings.length ? h('div', { class: 'alert warn', role: 'alert', 'data-testid': 'compare-warnings' },
-          h('strong', null, `These experiments differ besides the controller (baseline ${items[0].label}):`),
-          h('ul', null, warnings.map((w) => h('li', null, w)))) : null,
+        warningsBox(warnings, items[0]),
         card('Learning curves', chartsSlot, [], { 'data-testid': 'curves' }),
-        card(['Summary beside the paper ', h('span', { class: 'muted small' }, `each trial's mean over its last ${s0.last_steps.toLocaleString('en-US')} steps; mean ± 95 % CI across trials`)],
-          tables.map((t, i) => h('div', { class: 'paper-block' },
-            h('div', { class: 'paper-block-head' }, h('h3', null, t.title), csvButton(`compare-${ids.join('-')}-${i + 1}.csv`, () => t.el)),
-            h('div', { class: 'table-wrap' }, t.el))), [], { 'data-testid': 'paper-tables' }),
+        summaryCard(items, tables, ids),
         card(['Statistical tests ', h('span', { class: 'muted small' }, `each experiment against the baseline: verdict, then RANOVA p (${permutations.toLocaleString('en-US')} permutations) of the controller effect · of the controller × period interaction (hover for two-way ANOVA); paper §5.3: different iff both p < 0.0001, same iff neither p < 0.05`)],
           verdictSlot, [csvButton(`compare-${ids.join('-')}-tests.csv`, () => verdictEl)], { 'data-testid': 'tests' }));
       const sources: CurveSource[] = items.map((i) => ({ label: i.label, color: i.color, dash: i.dash, curves: i.curves }));

@@ -121,6 +121,117 @@ export function rulesTable(rules: Rules, onlyMatching: boolean): HTMLTableElemen
           })));
 }
 
+/** The header's facts: controller, paper rows, protocol, seed and world, times, code version. */
+function experimentMeta(e: Experiment): [string, string | Node][] {
+  const s = e.spec;
+  const paper = paperRows(e.preset);
+  return [
+    ['Controller', e.preset ? e.preset : `${controllerName(e)} (custom spec)`],
+    ['Paper', paper.length ? paper.map((p) => `Table ${p.table.number}: ${p.row.label}`).join('; ') : '—'],
+    ['Protocol', `${s.trials} trials × ${fmtSteps(s.steps)} steps, period ${fmtSteps(s.period)} (${s.steps / s.period} periods)`],
+    ['Seed · world', `${s.seed} · ${s.world?.name ?? 'default'}`],
+    ['Created', fmtDate(e.created_at)],
+    ['Started', fmtDate(e.started_at)],
+    ['Finished', e.finished_at ? `${fmtDate(e.finished_at)}${e.started_at ? ` (${fmtDuration((Date.parse(e.finished_at) - Date.parse(e.started_at)) / 1000)})` : ''}` : '—'],
+    ['Code version', e.code_version],
+  ];
+}
+
+/** The breadcrumbs and the header card: title, status, actions, progress, error, facts, spec. */
+function experimentHeader(
+  e: Experiment, slots: { status: HTMLElement; actions: HTMLElement; progress: HTMLElement },
+): HTMLElement[] {
+  const name = controllerName(e);
+  return [
+    h('nav', { class: 'crumbs' }, h('a', { href: '#/' }, 'Experiments'), ' / ', `#${e.id}`),
+    h('section', { class: 'card exp-head' },
+      h('div', { class: 'exp-title' },
+        h('h1', null, controllerSwatch(name), ' ', e.name, h('span', { class: 'muted' }, ` #${e.id}`)),
+        slots.status, h('span', { class: 'spacer' }), slots.actions,
+        h('a', { class: 'btn', href: `#/compare?ids=${e.id}` }, 'Compare with…')),
+      slots.progress,
+      e.error ? errorBox(e.error) : null,
+      h('dl', { class: 'meta' }, experimentMeta(e).map(([k, v]) => [h('dt', null, k), h('dd', null, v)])),
+      h('details', { class: 'spec-json' }, h('summary', null, 'Full experiment spec (JSON)'),
+        h('pre', { class: 'mono small' }, JSON.stringify(e.spec, null, 2)))),
+  ];
+}
+
+/** Cancel `e`; `onRefused` is given a refusal's message. */
+function cancelButton(e: Experiment, onCancelled: (upd: Experiment) => void, onRefused: (msg: string) => void): HTMLButtonElement {
+  const btn = h('button', { class: 'btn danger', type: 'button', 'data-action': 'cancel' }, 'Cancel experiment');
+  btn.addEventListener('click', async () => {
+    btn.disabled = true;
+    try {
+      onCancelled(await api.cancelExperiment(e.id, { token: getToken() }));
+    } catch (err) {
+      if (err instanceof ApiError && (err.status === 401 || err.status === 403)) document.dispatchEvent(new CustomEvent('alec:auth-error'));
+      btn.disabled = false;
+      onRefused((err as Error).message);
+    }
+  });
+  return btn;
+}
+
+/** `exp` with what an update (a progress event or an answer) says; the ETA is the update's. */
+function withUpdate(exp: Experiment, u: Partial<Experiment>): Experiment {
+  const fresh = Object.fromEntries(Object.entries(u).filter(([k, v]) => v !== undefined && v !== null && k !== 'type'));
+  return { ...exp, ...fresh, eta_seconds: u.eta_seconds ?? null } as Experiment;
+}
+
+/** How the summary is computed, in words. */
+function summaryNoteText(summary: Summary): string {
+  return `each trial's mean over its last ${summary.last_steps.toLocaleString('en-US')} steps (${summary.last_periods} period${summary.last_periods === 1 ? '' : 's'}), then mean ± 95 % CI across trials`;
+}
+
+/** A completed run of a paper controller with the paper's trial length and periods (a short
+ * test run is no reproduction to hold against the paper). */
+function isPaperReproduction(e: Experiment): boolean {
+  const paperLike = e.spec.steps === PAPER_PROTOCOL.steps && e.spec.period === PAPER_PROTOCOL.period;
+  return paperRows(e.preset).length > 0 && e.status === 'completed' && paperLike;
+}
+
+/** The page below the header: curves, summary and trials side by side, the rule browser. */
+function experimentBody(
+  e: Experiment,
+  parts: {
+    charts: HTMLElement; trialsLabel: HTMLElement; summaryNote: HTMLElement; summary: HTMLElement;
+    trials: HTMLElement; rules: HTMLElement | null;
+    summaryTable: () => HTMLTableElement | null; trialsTable: () => HTMLTableElement | null;
+  },
+): (HTMLElement | null)[] {
+  return [
+    card('Learning curves', parts.charts, [parts.trialsLabel], { 'data-testid': 'curves' }),
+    h('div', { class: 'two-col' },
+      card('Summary', [parts.summaryNote, parts.summary], [csvButton(`experiment-${e.id}-summary.csv`, parts.summaryTable)], { 'data-testid': 'summary' }),
+      card('Trials', parts.trials, [csvButton(`experiment-${e.id}-trials.csv`, parts.trialsTable)], { 'data-testid': 'trials' })),
+    parts.rules,
+  ];
+}
+
+/** Follow a running experiment's progress events: `onUpdate` for each, `onEnd` once it reaches
+ * a terminal status, `onDeleted` if it goes. */
+function watchProgress(
+  id: number,
+  on: { onUpdate: (u: Partial<Experiment>) => void; onEnd: () => void; onProgress: () => void; onDeleted: () => void },
+): { close(): void } {
+  return subscribe(eventsUrl(id), {
+    onEvent: (ev) => {
+      if (ev.type === 'deleted') return on.onDeleted();
+      on.onUpdate(ev as unknown as Partial<Experiment>);
+      if (TERMINAL.has(ev.status)) on.onEnd();
+      else on.onProgress();
+    },
+    closeWhen: (ev) => TERMINAL.has(ev.status) || ev.type === 'deleted',
+  });
+}
+
+/** The page of an experiment that could not be loaded. */
+function loadFailure(id: number, err: unknown): HTMLElement[] {
+  const msg = err instanceof ApiError && err.status === 404 ? `Experiment ${id} does not exist.` : `Could not load experiment ${id}: ${(err as Error).message}`;
+  return [h('nav', { class: 'crumbs' }, h('a', { href: '#/' }, 'Experiments')), errorBox(msg)];
+}
+
 export const experimentPage: Page = (root, route) => {
   const id = route.id ?? NaN;
   let alive = true;
@@ -146,12 +257,9 @@ export const experimentPage: Page = (root, route) => {
   // -- layout ---------------------------------------------------------------------------------
   const headerSlot = h('div');
   const gapSlot = h('div', { class: 'gap-slot' });
-  /** Where this experiment's table cells differ from the paper's (the server's paper page);
-   * only for a run of the paper's trial length and periods (a short test run is no
-   * reproduction to hold against the paper). */
+  /** Where this experiment's table cells differ from the paper's (the server's paper page). */
   const loadGaps = async (e: Experiment) => {
-    const paperLike = e.spec.steps === PAPER_PROTOCOL.steps && e.spec.period === PAPER_PROTOCOL.period;
-    if (!paperRows(e.preset).length || e.status !== 'completed' || !paperLike) return;
+    if (!isPaperReproduction(e)) return;
     try {
       const p = await api.getPaper([e.id]);
       if (alive) clear(gapSlot, gapNote(p.gaps.filter((g) => g.experiment_id === e.id)));
@@ -173,59 +281,23 @@ export const experimentPage: Page = (root, route) => {
   let rules: ReturnType<typeof rulesBrowser> | null = null;
 
   const renderHeader = (e: Experiment) => {
-    const name = controllerName(e);
     progress = progressBar(e);
     statusSlot = h('span', null, statusBadge(e.status));
     actionsSlot = h('span', { class: 'tools' });
-    const s = e.spec;
-    const paper = paperRows(e.preset);
-    const meta: [string, string | Node][] = [
-      ['Controller', e.preset ? e.preset : `${name} (custom spec)`],
-      ['Paper', paper.length ? paper.map((p) => `Table ${p.table.number}: ${p.row.label}`).join('; ') : '—'],
-      ['Protocol', `${s.trials} trials × ${fmtSteps(s.steps)} steps, period ${fmtSteps(s.period)} (${s.steps / s.period} periods)`],
-      ['Seed · world', `${s.seed} · ${s.world?.name ?? 'default'}`],
-      ['Created', fmtDate(e.created_at)],
-      ['Started', fmtDate(e.started_at)],
-      ['Finished', e.finished_at ? `${fmtDate(e.finished_at)}${e.started_at ? ` (${fmtDuration((Date.parse(e.finished_at) - Date.parse(e.started_at)) / 1000)})` : ''}` : '—'],
-      ['Code version', e.code_version],
-    ];
-    clear(headerSlot,
-      h('nav', { class: 'crumbs' }, h('a', { href: '#/' }, 'Experiments'), ' / ', `#${e.id}`),
-      h('section', { class: 'card exp-head' },
-        h('div', { class: 'exp-title' },
-          h('h1', null, controllerSwatch(name), ' ', e.name, h('span', { class: 'muted' }, ` #${e.id}`)),
-          statusSlot, h('span', { class: 'spacer' }), actionsSlot,
-          h('a', { class: 'btn', href: `#/compare?ids=${e.id}` }, 'Compare with…')),
-        progress.el,
-        e.error ? errorBox(e.error) : null,
-        h('dl', { class: 'meta' }, meta.map(([k, v]) => [h('dt', null, k), h('dd', null, v)])),
-        h('details', { class: 'spec-json' }, h('summary', null, 'Full experiment spec (JSON)'),
-          h('pre', { class: 'mono small' }, JSON.stringify(e.spec, null, 2)))));
+    clear(headerSlot, experimentHeader(e, { status: statusSlot, actions: actionsSlot, progress: progress.el }));
     renderActions(e);
   };
 
   const renderActions = (e: Experiment) => {
     if (!actionsSlot) return;
     if (TERMINAL.has(e.status)) return actionsSlot.replaceChildren();
-    const btn = h('button', { class: 'btn danger', type: 'button', 'data-action': 'cancel' }, 'Cancel experiment');
-    btn.addEventListener('click', async () => {
-      btn.disabled = true;
-      try {
-        apply(await api.cancelExperiment(e.id, { token: getToken() }));
-      } catch (err) {
-        if (err instanceof ApiError && (err.status === 401 || err.status === 403)) document.dispatchEvent(new CustomEvent('alec:auth-error'));
-        btn.disabled = false;
-        actionsSlot?.append(h('span', { class: 'field-error' }, (err as Error).message));
-      }
-    });
-    actionsSlot.replaceChildren(btn);
+    actionsSlot.replaceChildren(cancelButton(e, apply, (msg) => actionsSlot?.append(h('span', { class: 'field-error' }, msg))));
   };
 
   const apply = (u: Partial<Experiment>) => {
     if (!exp) return;
     const prev = exp.status;
-    const fresh = Object.fromEntries(Object.entries(u).filter(([k, v]) => v !== undefined && v !== null && k !== 'type'));
-    exp = { ...exp, ...fresh, eta_seconds: u.eta_seconds ?? null } as Experiment;
+    exp = withUpdate(exp, u);
     progress?.update(exp);
     if (prev !== exp.status) {
       statusSlot?.replaceChildren(statusBadge(exp.status));
@@ -236,7 +308,7 @@ export const experimentPage: Page = (root, route) => {
   const renderSummary = (summary: Summary) => {
     if (!exp) return;
     summaryEl = summaryTable(exp, summary);
-    summaryNote.textContent = `each trial's mean over its last ${summary.last_steps.toLocaleString('en-US')} steps (${summary.last_periods} period${summary.last_periods === 1 ? '' : 's'}), then mean ± 95 % CI across trials`;
+    summaryNote.textContent = summaryNoteText(summary);
     clear(summarySlot, summaryEl);
   };
   const renderTrials = (t: Trials) => {
@@ -249,14 +321,10 @@ export const experimentPage: Page = (root, route) => {
     renderHeader(e);
     const cognitive = e.spec.controller.cognitive != null;
     rules = cognitive ? rulesBrowser(e) : null;
-    clear(root,
-      headerSlot,
-      gapSlot,
-      card('Learning curves', chartsSlot, [trialsLabel], { 'data-testid': 'curves' }),
-      h('div', { class: 'two-col' },
-        card('Summary', [summaryNote, summarySlot], [csvButton(`experiment-${e.id}-summary.csv`, () => summaryEl)], { 'data-testid': 'summary' }),
-        card('Trials', trialsSlot, [csvButton(`experiment-${e.id}-trials.csv`, () => trialsEl)], { 'data-testid': 'trials' })),
-      rules?.el ?? null);
+    clear(root, headerSlot, gapSlot, experimentBody(e, {
+      charts: chartsSlot, trialsLabel, summaryNote, summary: summarySlot, trials: trialsSlot,
+      rules: rules?.el ?? null, summaryTable: () => summaryEl, trialsTable: () => trialsEl,
+    }));
     renderSummary(summary);
     renderTrials(t);
     grid = chartGrid(chartsSlot, source(), `experiment-${e.id}`, e.spec.steps);
@@ -332,26 +400,19 @@ export const experimentPage: Page = (root, route) => {
       await measureRender('experiment', () => renderAll(e, c, s, t), { periods: c.periods.length });
       void loadGaps(e);
       if (!TERMINAL.has(e.status)) {
-        sub = subscribe(eventsUrl(id), {
-          onEvent: (ev) => {
-            if (ev.type === 'deleted') {
-              clear(root, errorBox(`Experiment ${id} was deleted.`));
-              return;
-            }
-            apply(ev as unknown as Partial<Experiment>);
-            if (TERMINAL.has(ev.status)) {
-              trialCurves = null;
-              scheduleRefresh(true);
-              void finished();
-            } else scheduleRefresh();
+        sub = watchProgress(id, {
+          onUpdate: apply,
+          onProgress: () => scheduleRefresh(),
+          onEnd: () => {
+            trialCurves = null;
+            scheduleRefresh(true);
+            void finished();
           },
-          closeWhen: (ev) => TERMINAL.has(ev.status) || ev.type === 'deleted',
+          onDeleted: () => clear(root, errorBox(`Experiment ${id} was deleted.`)),
         });
       }
     } catch (err) {
-      if (!alive) return;
-      const msg = err instanceof ApiError && err.status === 404 ? `Experiment ${id} does not exist.` : `Could not load experiment ${id}: ${(err as Error).message}`;
-      clear(root, h('nav', { class: 'crumbs' }, h('a', { href: '#/' }, 'Experiments')), errorBox(msg));
+      if (alive) clear(root, loadFailure(id, err));
     }
   })();
 

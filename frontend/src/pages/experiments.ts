@@ -93,14 +93,139 @@ function protocol(e: Experiment): HTMLElement {
     h('div', { class: 'muted small' }, `period ${fmtSteps(s.period)} · seed ${s.seed}`));
 }
 
+interface Row {
+  exp: Experiment;
+  tr: HTMLTableRowElement;
+  progress: ReturnType<typeof progressBar>;
+  status: HTMLElement;
+  actions: HTMLElement;
+}
+
+/** One experiment's row; `onPick` is told when its comparison checkbox changes. */
+function experimentRow(e: Experiment, onPick: (picked: boolean) => void): Row {
+  const pb = progressBar(e);
+  const status = h('td', null, statusBadge(e.status));
+  const actions = h('td', { class: 'actions', 'data-csv-skip': true });
+  const pick = h('input', { type: 'checkbox', 'aria-label': `select experiment ${e.id} for comparison`, checked: state.selected.includes(e.id) });
+  pick.addEventListener('change', () => onPick(pick.checked));
+  const name = controllerName(e);
+  const tr = h('tr', { 'data-id': e.id, 'data-status': e.status },
+    h('td', { class: 'col-pick', 'data-csv-skip': true }, pick),
+    h('td', { class: 'num' }, String(e.id)),
+    h('td', { class: 'name', title: e.name }, h('a', { href: `#/experiments/${e.id}` }, e.name)),
+    h('td', { class: 'nowrap', 'data-csv': name }, controllerSwatch(name), ' ', e.preset ?? h('em', null, `${name} (custom)`)),
+    status,
+    h('td', { class: 'col-progress', 'data-csv': e.progress.toFixed(3) }, pb.el),
+    protocol(e),
+    h('td', { class: 'nowrap', title: fmtDate(e.created_at), 'data-csv': e.created_at }, fmtAgo(e.created_at)),
+    actions);
+  return { exp: e, tr, progress: pb, status, actions };
+}
+
+/** A two-click Cancel button (the first click arms it for 4 s); a refusal is shown in `slot`. */
+function cancelButton(e: Experiment, slot: HTMLElement, onCancelled: (upd: Experiment) => void): HTMLButtonElement {
+  let armed = false;
+  const btn = h('button', { class: 'btn small danger', type: 'button', 'data-action': 'cancel', title: 'Cancel this experiment (needs a token)' }, 'Cancel');
+  btn.addEventListener('click', async () => {
+    if (!armed) {
+      armed = true;
+      btn.textContent = 'Confirm cancel';
+      setTimeout(() => {
+        armed = false;
+        if (btn.isConnected) btn.textContent = 'Cancel';
+      }, 4000);
+      return;
+    }
+    btn.disabled = true;
+    try {
+      onCancelled(await api.cancelExperiment(e.id, { token: getToken() }));
+    } catch (err) {
+      if (err instanceof ApiError && (err.status === 401 || err.status === 403)) document.dispatchEvent(new CustomEvent('alec:auth-error'));
+      btn.disabled = false;
+      btn.textContent = 'Cancel';
+      btn.title = err instanceof Error ? err.message : String(err);
+      slot.append(h('div', { class: 'field-error' }, btn.title));
+    }
+  });
+  return btn;
+}
+
+/** The header row, its sortable columns marked with the current sort; `onSort` on a click. */
+function headerRow(onSort: (key: SortKey) => void): HTMLTableRowElement {
+  return h('tr', null, COLUMNS.map((c) => {
+    const th = h('th', { class: c.cls ?? null, 'data-csv-skip': c.key === null && !c.label ? true : null, scope: 'col' }, c.label);
+    if (c.key) {
+      const key = c.key;
+      th.classList.add('sortable');
+      th.setAttribute('aria-sort', state.sort === key ? (state.dir === 1 ? 'ascending' : 'descending') : 'none');
+      th.append(h('span', { class: 'sort-mark' }, state.sort === key ? (state.dir === 1 ? ' ▲' : ' ▼') : ''));
+      th.addEventListener('click', () => onSort(key));
+    }
+    return th;
+  }));
+}
+
+/** Sort by `key`: again on the same column flips the direction; ids and dates start newest. */
+function toggleSort(key: SortKey): void {
+  state.dir = state.sort === key ? ((-state.dir) as 1 | -1) : key === 'created' || key === 'id' ? -1 : 1;
+  state.sort = key;
+}
+
+/** "1–50 of 120 matching “x”", for a page fetched with name filter `q`. */
+function countText(page: ExperimentPage, q: string): string {
+  const from = page.count ? state.offset + 1 : 0;
+  return page.count
+    ? `${from}–${state.offset + page.data.length} of ${page.count}${q ? ` matching “${q}”` : ''}`
+    : q ? `none matching “${q}”` : 'none';
+}
+
+/** The row of an empty page: nothing yet, or nothing matching the filter. */
+function emptyRow(page: ExperimentPage, q: string): HTMLTableRowElement {
+  return h('tr', { 'data-csv-skip': true }, h('td', { colspan: COLUMNS.length, class: 'empty' },
+    page.count === 0 && !q && !state.status && !state.preset ? 'No experiments yet: queue one with the form.' : 'No experiment matches the filter.'));
+}
+
+/** The filters and the pager change `state` and call `refetch` (the name filter after a
+ * 150 ms pause in typing); returns what stops a pending one. */
+function bindFilters(
+  c: { status: HTMLSelectElement; preset: HTMLSelectElement; search: HTMLInputElement; prev: HTMLButtonElement; next: HTMLButtonElement },
+  refetch: () => void,
+): () => void {
+  let searchTimer: number | undefined;
+  c.status.addEventListener('change', () => {
+    state.status = c.status.value;
+    state.offset = 0;
+    refetch();
+  });
+  c.preset.addEventListener('change', () => {
+    state.preset = c.preset.value;
+    state.offset = 0;
+    refetch();
+  });
+  c.search.addEventListener('input', () => {
+    state.q = c.search.value;
+    state.offset = 0;
+    clearTimeout(searchTimer);
+    searchTimer = window.setTimeout(refetch, 150);
+  });
+  c.prev.addEventListener('click', () => {
+    state.offset = Math.max(0, state.offset - state.limit);
+    refetch();
+  });
+  c.next.addEventListener('click', () => {
+    state.offset += state.limit;
+    refetch();
+  });
+  return () => clearTimeout(searchTimer);
+}
+
 export const experimentsPage: Page = (root) => {
   let page: (ExperimentPage & { q: string }) | null = null;
-  let searchTimer: number | undefined;
   let presets: Preset[] = [];
   let alive = true;
   let refetchTimer: number | undefined;
   const latest = new Map<number, ProgressEvent>();
-  const rows = new Map<number, { exp: Experiment; tr: HTMLTableRowElement; progress: ReturnType<typeof progressBar>; status: HTMLElement; actions: HTMLElement }>();
+  const rows = new Map<number, Row>();
 
   const statusSel = h('select', { 'aria-label': 'Status filter' }, h('option', { value: '' }, 'any status'),
     STATUSES.map((s) => h('option', { value: s }, s)));
@@ -132,28 +257,13 @@ export const experimentsPage: Page = (root) => {
   });
 
   const renderRow = (e: Experiment): HTMLTableRowElement => {
-    const pb = progressBar(e);
-    const status = h('td', null, statusBadge(e.status));
-    const actions = h('td', { class: 'actions', 'data-csv-skip': true });
-    const pick = h('input', { type: 'checkbox', 'aria-label': `select experiment ${e.id} for comparison`, checked: state.selected.includes(e.id) });
-    pick.addEventListener('change', () => {
-      state.selected = pick.checked ? [...state.selected.filter((x) => x !== e.id), e.id] : state.selected.filter((x) => x !== e.id);
+    const row = experimentRow(e, (picked) => {
+      state.selected = picked ? [...state.selected.filter((x) => x !== e.id), e.id] : state.selected.filter((x) => x !== e.id);
       updateCompareBtn();
     });
-    const name = controllerName(e);
-    const tr = h('tr', { 'data-id': e.id, 'data-status': e.status },
-      h('td', { class: 'col-pick', 'data-csv-skip': true }, pick),
-      h('td', { class: 'num' }, String(e.id)),
-      h('td', { class: 'name', title: e.name }, h('a', { href: `#/experiments/${e.id}` }, e.name)),
-      h('td', { class: 'nowrap', 'data-csv': name }, controllerSwatch(name), ' ', e.preset ?? h('em', null, `${name} (custom)`)),
-      status,
-      h('td', { class: 'col-progress', 'data-csv': e.progress.toFixed(3) }, pb.el),
-      protocol(e),
-      h('td', { class: 'nowrap', title: fmtDate(e.created_at), 'data-csv': e.created_at }, fmtAgo(e.created_at)),
-      actions);
-    rows.set(e.id, { exp: e, tr, progress: pb, status, actions });
+    rows.set(e.id, row);
     renderActions(e);
-    return tr;
+    return row.tr;
   };
 
   function renderActions(e: Experiment) {
@@ -163,31 +273,7 @@ export const experimentsPage: Page = (root) => {
       r.actions.replaceChildren();
       return;
     }
-    let armed = false;
-    const btn = h('button', { class: 'btn small danger', type: 'button', 'data-action': 'cancel', title: 'Cancel this experiment (needs a token)' }, 'Cancel');
-    btn.addEventListener('click', async () => {
-      if (!armed) {
-        armed = true;
-        btn.textContent = 'Confirm cancel';
-        setTimeout(() => {
-          armed = false;
-          if (btn.isConnected) btn.textContent = 'Cancel';
-        }, 4000);
-        return;
-      }
-      btn.disabled = true;
-      try {
-        const upd = await api.cancelExperiment(e.id, { token: getToken() });
-        applyUpdate({ ...upd, type: 'progress' });
-      } catch (err) {
-        if (err instanceof ApiError && (err.status === 401 || err.status === 403)) document.dispatchEvent(new CustomEvent('alec:auth-error'));
-        btn.disabled = false;
-        btn.textContent = 'Cancel';
-        btn.title = err instanceof Error ? err.message : String(err);
-        r.actions.append(h('div', { class: 'field-error' }, btn.title));
-      }
-    });
-    r.actions.replaceChildren(btn);
+    r.actions.replaceChildren(cancelButton(e, r.actions, (upd) => applyUpdate({ ...upd, type: 'progress' })));
   }
 
   function applyUpdate(u: Partial<ProgressEvent> & { id: number }) {
@@ -215,30 +301,14 @@ export const experimentsPage: Page = (root) => {
     const q = page.q;
     const shown = sortExperiments(page.data, state.sort, state.dir);
     rows.clear();
-    const head = h('tr', null, COLUMNS.map((c) => {
-      const th = h('th', { class: c.cls ?? null, 'data-csv-skip': c.key === null && !c.label ? true : null, scope: 'col' }, c.label);
-      if (c.key) {
-        const key = c.key;
-        th.classList.add('sortable');
-        th.setAttribute('aria-sort', state.sort === key ? (state.dir === 1 ? 'ascending' : 'descending') : 'none');
-        th.append(h('span', { class: 'sort-mark' }, state.sort === key ? (state.dir === 1 ? ' ▲' : ' ▼') : ''));
-        th.addEventListener('click', () => {
-          state.dir = state.sort === key ? ((-state.dir) as 1 | -1) : key === 'created' || key === 'id' ? -1 : 1;
-          state.sort = key;
-          void measureRender('experiments:sort', renderTable, { rows: page?.data.length ?? 0 });
-        });
-      }
-      return th;
-    }));
+    const head = headerRow((key) => {
+      toggleSort(key);
+      void measureRender('experiments:sort', renderTable, { rows: page?.data.length ?? 0 });
+    });
     const body = h('tbody', null, shown.map(renderRow));
     clear(table, h('thead', null, head), body);
-    if (!shown.length)
-      body.append(h('tr', { 'data-csv-skip': true }, h('td', { colspan: COLUMNS.length, class: 'empty' },
-        page.count === 0 && !q && !state.status && !state.preset ? 'No experiments yet: queue one with the form.' : 'No experiment matches the filter.')));
-    const from = page.count ? state.offset + 1 : 0;
-    countEl.textContent = page.count
-      ? `${from}–${state.offset + page.data.length} of ${page.count}${q ? ` matching “${q}”` : ''}`
-      : q ? `none matching “${q}”` : 'none';
+    if (!shown.length) body.append(emptyRow(page, q));
+    countEl.textContent = countText(page, q);
     prev.disabled = state.offset === 0;
     next.disabled = state.offset + page.data.length >= page.count;
     if (!tableWrap.contains(table)) clear(tableWrap, table);
@@ -265,30 +335,7 @@ export const experimentsPage: Page = (root) => {
     refetchTimer = window.setTimeout(() => void fetchList(), 250);
   }
 
-  statusSel.addEventListener('change', () => {
-    state.status = statusSel.value;
-    state.offset = 0;
-    void fetchList();
-  });
-  presetSel.addEventListener('change', () => {
-    state.preset = presetSel.value;
-    state.offset = 0;
-    void fetchList();
-  });
-  search.addEventListener('input', () => {
-    state.q = search.value;
-    state.offset = 0;
-    clearTimeout(searchTimer);
-    searchTimer = window.setTimeout(() => void fetchList(), 150);
-  });
-  prev.addEventListener('click', () => {
-    state.offset = Math.max(0, state.offset - state.limit);
-    void fetchList();
-  });
-  next.addEventListener('click', () => {
-    state.offset += state.limit;
-    void fetchList();
-  });
+  const stopFilters = bindFilters({ status: statusSel, preset: presetSel, search, prev, next }, () => void fetchList());
 
   const sub = subscribe(eventsUrl(), {
     onEvent: (ev: ProgressEvent) => {
@@ -318,7 +365,7 @@ export const experimentsPage: Page = (root) => {
   return () => {
     alive = false;
     clearTimeout(refetchTimer);
-    clearTimeout(searchTimer);
+    stopFilters();
     sub.close();
   };
 };
