@@ -302,7 +302,9 @@ CHECKPOINT_PATH = "/api/experiments/{experiment_id}/trials/{index}/checkpoints/{
     response_class=Response,
     responses={
         200: {
-            "content": {"application/octet-stream": {}},
+            "content": {
+                "application/octet-stream": {"schema": {"type": "string", "format": "binary"}}
+            },
             "description": "The checkpoint blob (`lab.runner` format).",
         },
         **R401,

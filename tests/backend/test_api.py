@@ -243,6 +243,33 @@ def test_openapi_documents_fields_and_examples(paused_api: Api) -> None:
         assert not undocumented, (name, undocumented)
 
 
+def test_every_body_the_api_returns_is_documented(paused_api: Api) -> None:
+    """Routes that return pre-serialised bytes (cached JSON, the metrics text, a checkpoint
+    blob) still declare their body: every 2xx answer with content has a schema."""
+    paths = paused_api.client.get("/openapi.json").json()["paths"]
+    undocumented = [
+        f"{method.upper()} {path} {code} {media}"
+        for path, ops in paths.items()
+        for method, op in ops.items()
+        for code, answer in op["responses"].items()
+        if code.startswith("2")
+        for media, body in answer.get("content", {}).items()
+        if not body.get("schema")
+    ]
+    assert undocumented == []
+    without_body = [
+        f"{method.upper()} {path}"
+        for path, ops in paths.items()
+        for method, op in ops.items()
+        if not any(
+            code == "204" or a.get("content")
+            for code, a in op["responses"].items()
+            if code[0] == "2"
+        )
+    ]
+    assert without_body == []
+
+
 def test_create_schema_bounds_match_experiment_spec() -> None:
     spec = ExperimentSpec.model_json_schema()["properties"]
     ours = ExperimentCreate.model_json_schema()["properties"]
