@@ -16,8 +16,6 @@ from scipy.ndimage import distance_transform_edt, label
 from sim.spec import WorldSpec
 
 N_SENSORS = 8
-FRONT_SENSORS = (0, 1, 2, 3, 4, 5)
-REAR_SENSORS = (6, 7)
 
 # [SRC robot.h CreateRobot] IR sensor pose in the robot frame: x forward, y left (mm), heading.
 SENSOR_POSES = np.array(
@@ -41,8 +39,6 @@ PROBE_SY = np.array([[2, 4, 8, 13, 20], [6, 10, 16, 22, 29], [2, 4, 8, 13, 20]],
 PROBE_VALUE = np.array(
     [[1023, 800, 600, 400, 60], [900, 750, 650, 160, 40], [1023, 800, 600, 400, 60]], dtype=np.int64
 )
-PROXIMITY_MAX = 1023
-"""[SRC] proximity values are 0 … 1023 (1023 = touching)."""
 
 SENSOR_COS = np.cos(SENSOR_POSES[:, 2])
 SENSOR_SIN = np.sin(SENSOR_POSES[:, 2])
