@@ -6,8 +6,12 @@ PY := .venv/bin/python
 export UV_LINK_MODE := copy
 # torch is the CPU wheel that lies on this kind of machine's disk (PyPI's default is a ~3 GB CUDA
 # build): uv looks for wheels where the machine's pip does (PIP_FIND_LINKS, or pip's find-links).
-UV_FIND_LINKS ?= $(or $(PIP_FIND_LINKS),$(shell python3 -m pip config get global.find-links 2>/dev/null))
+ifndef UV_FIND_LINKS
+UV_FIND_LINKS := $(or $(PIP_FIND_LINKS),$(shell python3 -m pip config get global.find-links 2>/dev/null))
+endif
+ifneq ($(UV_FIND_LINKS),)
 export UV_FIND_LINKS
+endif
 
 .PHONY: run test bench setup setup-python lock setup-frontend setup-system lint typecheck imports pytest reproduce clean
 
