@@ -189,4 +189,3 @@ export function presetColour(name) {
   const lab = JSON.parse(readFileSync(join(frontendDir, 'src', 'generated', 'paper.json'), 'utf8'));
   return lab.preset_colors[name];
 }
-
