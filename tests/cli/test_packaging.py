@@ -17,8 +17,20 @@ import pytest
 from cli.errors import EXTRAS
 
 ROOT = Path(__file__).resolve().parents[2]
-BASE = {"numpy", "numba", "pymunk", "torch", "pydantic", "typer", "rich", "scipy", "matplotlib"}
-"""The science's dependencies (plus httpx, the client of `alec import` and `sweep --server`)."""
+BASE = {
+    "numpy",
+    "numba",
+    "pymunk",
+    "torch",
+    "pydantic",
+    "typer",
+    "rich",
+    "scipy",
+    "matplotlib",
+    "optuna",
+}
+"""The science's dependencies, optuna for `sweep --search` (plus httpx, the client of `alec import`
+and `sweep --server`)."""
 OPTIONAL = {
     "service": {"fastapi", "uvicorn", "sqlalchemy", "alembic", "pydantic-settings", "psycopg"},
     "live": {"viser"},
