@@ -103,6 +103,15 @@ def complete_trials(m: Matrices, name: str, last_periods: int | None = None) -> 
     return np.asarray(window[np.isfinite(window).all(axis=1)])
 
 
+def experiment_curves(
+    rows: Sequence[tuple[int, int, Mapping[str, float]]], trials: int, periods: int
+) -> dict[str, np.ndarray]:
+    """A finished experiment's trials × periods matrix per indicator, complete trials only
+    (what `lab.study` tabulates and a search scores)."""
+    m = matrices(rows, trials, periods)
+    return {n: complete_trials(m, n) for n in m.indicators if n in INDICATORS}
+
+
 def summary(m: Matrices, last_periods: int) -> dict[str, Any]:
     """Per indicator, `lab.stats.summary` over the trials that have the last `last_periods`
     periods (mean ± 95 % CI of the per-trial means), plus the sd across trials."""

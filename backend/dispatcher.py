@@ -31,6 +31,7 @@ from typing import TYPE_CHECKING, Any
 
 from pydantic import ValidationError
 
+from backend import analysis
 from backend.broker import Broker
 from backend.executors import Executor
 from backend.models import utcnow
@@ -241,7 +242,8 @@ class Dispatcher:
     def create_study(
         self, study_json: dict[str, Any], members: list[NewMember], name: str, version: str
     ) -> StudyRecord:
-        """Queue a study's experiments (each then runs like any other) and record the study."""
+        """Queue a study's experiments (each then runs like any other) and record the study;
+        a search's first trial is queued with them, each next one when the previous completes."""
         return self.call(self._create_study, study_json, members, name, version)
 
     def cancel_study(self, study_id: int) -> StudyRecord | None:
@@ -280,6 +282,8 @@ class Dispatcher:
         try:
             self._recover()
             self._recover_resimulations()
+            for study in self.store.live_studies():
+                self._advance_search(study)
         except Exception:
             log.exception("recovery failed")
         self._ready.set()
@@ -438,6 +442,10 @@ class Dispatcher:
             self._active.pop(msg.job_id, None)
         self._observe(rec)
         self._publish_record(rec)
+        if rec.status == "completed":
+            study = self.store.study_of_experiment(rec.id)
+            if study is not None:
+                self._advance_search(study)
 
     def _period_steps(self, experiment_id: int) -> int:
         spec = self._specs.get(experiment_id)
@@ -590,7 +598,58 @@ class Dispatcher:
             self._publish_record(rec, kind="created")
         self._maybe_queued = True
         self.broker.publish({"type": "study", "id": study.id, "status": "queued"})
+        if self._advance_search(study):
+            return self.store.get_study(study.id) or study
         return study
+
+    def _advance_search(self, study: StudyRecord) -> bool:
+        """Queue a search's next trial when every earlier one has completed: the seeded sampler
+        replayed over their stored results (nothing of it lives in memory, so a restarted
+        server suggests the same). A failed, cancelled or deleted trial stops the search."""
+        if study.cancelled_at is not None or study.spec_json.get("search") is None:
+            return False
+        from lab.search import replay
+        from lab.study import StudyError, StudySpec
+
+        spec = StudySpec.model_validate(study.spec_json)
+        trials = [m for m in study.members if m.baseline is None]
+        ids = [m.experiment_id for m in trials if m.experiment_id is not None]
+        by_id = self.store.experiments_by_id(ids)
+        done = []
+        for m in trials:
+            rec = by_id.get(m.experiment_id) if m.experiment_id is not None else None
+            if rec is None or rec.status != "completed":
+                return False  # still running, or the search stopped
+            layout = rec.layout()
+            done.append(
+                analysis.experiment_curves(
+                    self.store.period_results_raw(rec.id), layout.trials, layout.n_periods
+                )
+            )
+        try:
+            _, nxt = replay(spec, done)
+        except StudyError as exc:
+            log.warning("search of study %s stopped: %s", study.id, exc)
+            return False
+        if nxt is None:
+            return False
+        new = self.store.add_study_member(
+            study.id,
+            len(done),
+            NewMember(
+                label=nxt.label,
+                values=nxt.values,
+                baseline=None,
+                spec=nxt.spec,
+                name=f"{spec.name}: {nxt.label}",
+                preset=None,
+            ),
+            code_version(),
+        )
+        self._publish_record(new, kind="created")
+        self._maybe_queued = True
+        self.broker.publish({"type": "study", "id": study.id, "status": "running"})
+        return True
 
     def _cancel_study(self, study_id: int) -> StudyRecord | None:
         study = self.store.get_study(study_id)

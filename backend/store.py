@@ -48,6 +48,7 @@ from backend.models import (
     Trial,
     utcnow,
 )
+from lab.search import MAX_SEARCH
 from lab.spec import ExperimentSpec, trial_seed
 
 MIGRATIONS = Path(__file__).parent / "migrations"
@@ -776,7 +777,10 @@ class Store:
         name: str,
         code_version: str,
     ) -> tuple[StudyRecord, list[ExperimentRecord]]:
-        """Insert a study and one queued experiment per member, in one transaction."""
+        """Insert a study and one queued experiment per member, in one transaction. A search's
+        trials take positions 0, 1, … as they come (`add_study_member`); its members given
+        here (baselines) follow them all."""
+        first_position = MAX_SEARCH if study_json.get("search") is not None else 0
         with self._write() as s:
             row = Study(
                 name=name,
@@ -786,23 +790,33 @@ class Store:
             )
             s.add(row)
             s.flush()
-            exps = []
-            for position, m in enumerate(members):
-                exp = _add_experiment(s, m.spec, "queued", m.name, m.preset, code_version, None)
-                s.flush()
-                exps.append(ExperimentRecord.of(exp))
-                s.add(
-                    StudyMember(
-                        study_id=row.id,
-                        position=position,
-                        experiment_id=exp.id,
-                        label=m.label,
-                        axis_values=json.dumps(dict(m.values)),
-                        baseline=m.baseline,
-                    )
-                )
-            s.flush()
+            exps = [
+                _add_member(s, row.id, position, m, code_version)
+                for position, m in enumerate(members, first_position)
+            ]
             return self._study_record(s, row), exps
+
+    def add_study_member(
+        self, study_id: int, position: int, m: NewMember, code_version: str
+    ) -> ExperimentRecord:
+        """Queue one more experiment of a study (a search's next trial) at `position`."""
+        with self._write() as s:
+            return _add_member(s, study_id, position, m, code_version)
+
+    def study_of_experiment(self, experiment_id: int) -> StudyRecord | None:
+        """The study an experiment belongs to, if any."""
+        with self._read() as s:
+            study_id = s.scalar(
+                select(StudyMember.study_id).where(StudyMember.experiment_id == experiment_id)
+            )
+            row = s.get(Study, study_id) if study_id is not None else None
+            return self._study_record(s, row) if row is not None else None
+
+    def live_studies(self) -> list[StudyRecord]:
+        """The studies not cancelled, oldest first."""
+        with self._read() as s:
+            query = select(Study).where(Study.cancelled_at.is_(None)).order_by(Study.id)
+            return [self._study_record(s, r) for r in s.scalars(query).all()]
 
     def cancel_study(self, study_id: int) -> None:
         with self._write() as s:
@@ -852,6 +866,26 @@ class Store:
                 for m in members
             ),
         )
+
+
+def _add_member(
+    s: Session, study_id: int, position: int, m: NewMember, code_version: str
+) -> ExperimentRecord:
+    """Insert a queued experiment and its study_members row."""
+    exp = _add_experiment(s, m.spec, "queued", m.name, m.preset, code_version, None)
+    s.flush()
+    s.add(
+        StudyMember(
+            study_id=study_id,
+            position=position,
+            experiment_id=exp.id,
+            label=m.label,
+            axis_values=json.dumps(dict(m.values)),
+            baseline=m.baseline,
+        )
+    )
+    s.flush()
+    return ExperimentRecord.of(exp)
 
 
 @dataclass(frozen=True)

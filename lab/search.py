@@ -14,7 +14,7 @@ from __future__ import annotations
 import json
 import math
 import re
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Annotated, Any, Final, Literal
 
@@ -23,7 +23,7 @@ from pydantic import BaseModel, ConfigDict, Field, model_validator
 from lab.indicators import INDICATORS
 
 if TYPE_CHECKING:
-    from lab.study import Setting, StudySpec
+    from lab.study import Curves, Setting, StudySpec
 
 MAX_SEARCH: Final = 1000
 """The most experiments one search may run."""
@@ -239,54 +239,101 @@ class SearchResult:
     """Index into history (and members) of the best feasible trial, if any."""
 
 
-def run_search(study: StudySpec, run_one: RunOne) -> SearchResult:
-    """Run the study's search: ask TPE for a setting, run it with `run_one`, tell TPE its
-    objective (and constraints), `search.n` times, one after another."""
+def _sampler(search: SearchSpec) -> Any:
+    """A fresh Optuna study with the search's seeded TPE sampler."""
     import optuna
 
-    from lab.study import StudyError, _cell, curves_of, settings_of
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
+    sampler = optuna.samplers.TPESampler(seed=search.seed, n_startup_trials=search.startup)
+    return optuna.create_study(direction=search.parsed().direction, sampler=sampler)
+
+
+def _tell(
+    opt: Any, trial: Any, objective: Objective, curves: Curves, window: int
+) -> tuple[float, list[float]]:
+    """Score one trial's curves and tell the sampler (constraints first)."""
+    import optuna
+
+    from lab.study import _cell
+
+    cells = {n: _cell(curves[n], window) for n in INDICATORS if n in curves}
+    value, violations = score(cells, objective)
+    for c, v in zip(objective.constraints, violations, strict=True):
+        trial.set_constraint(f"{c.indicator} {c.op} {c.bound:g}", v)
+    if math.isfinite(value):
+        opt.tell(trial, value)
+    else:
+        opt.tell(trial, state=optuna.trial.TrialState.FAIL)
+    return value, violations
+
+
+def history_entry(
+    number: int, member: Setting, value: float, violations: list[float]
+) -> dict[str, Any]:
+    """One row of a search's history."""
+    return {
+        "number": number,
+        "label": member.label,
+        "values": dict(member.values),
+        "objective": value if math.isfinite(value) else None,
+        "feasible": all(v <= 0 for v in violations),
+        "violations": [v if math.isfinite(v) else None for v in violations],
+    }
+
+
+def best_of(history: Sequence[Mapping[str, Any]], objective: Objective) -> int | None:
+    """The number of the best feasible trial of a history (the earliest of equals), if any."""
+    sign = 1.0 if objective.direction == "maximize" else -1.0
+    ok = [h for h in history if h["feasible"] and h["objective"] is not None]
+    return max(ok, key=lambda h: (sign * h["objective"], -h["number"]))["number"] if ok else None
+
+
+def replay(study: StudySpec, done: Sequence[Curves]) -> tuple[list[dict[str, Any]], Setting | None]:
+    """The history of a search whose first `len(done)` trials gave these curves, and its next
+    setting (None once `search.n` have run): the seeded sampler asked and told again in order,
+    so the suggestions are those `run_search` makes (a service recomputes them from its
+    database instead of keeping a sampler in memory)."""
+    from lab.study import StudyError, settings_of
 
     search = study.search
     if search is None:
         raise StudyError("search: the study has none")
     objective, ints, window = search.parsed(), _integer_paths(study), study.window()
-    optuna.logging.set_verbosity(optuna.logging.WARNING)
-    sampler = optuna.samplers.TPESampler(seed=search.seed, n_startup_trials=search.startup)
-    opt = optuna.create_study(direction=objective.direction, sampler=sampler)
+    opt = _sampler(search)
+    history: list[dict[str, Any]] = []
+    for number, curves in enumerate(done):
+        trial = opt.ask()
+        member = settings_of(study, [_suggest(trial, study, ints)], label=f"#{number}")[0]
+        history.append(history_entry(number, member, *_tell(opt, trial, objective, curves, window)))
+    if len(done) >= search.n:
+        return history, None
+    number = len(done)
+    values = _suggest(opt.ask(), study, ints)
+    return history, settings_of(study, [values], label=f"#{number}")[0]
+
+
+def run_search(study: StudySpec, run_one: RunOne) -> SearchResult:
+    """Run the study's search: ask TPE for a setting, run it with `run_one`, tell TPE its
+    objective (and constraints), `search.n` times, one after another."""
+    from lab.study import StudyError, curves_of, settings_of
+
+    search = study.search
+    if search is None:
+        raise StudyError("search: the study has none")
+    objective, ints, window = search.parsed(), _integer_paths(study), study.window()
+    opt = _sampler(search)
     members: list[Setting] = []
     docs: list[Mapping[str, Any]] = []
     history: list[dict[str, Any]] = []
     for number in range(search.n):
         trial = opt.ask()
-        values = _suggest(trial, study, ints)
-        member = settings_of(study, [values], label=f"#{number}")[0]
+        member = settings_of(study, [_suggest(trial, study, ints)], label=f"#{number}")[0]
         doc = run_one(member)
-        curves = curves_of(doc)
-        cells = {n: _cell(curves[n], window) for n in INDICATORS if n in curves}
-        value, violations = score(cells, objective)
-        for c, v in zip(objective.constraints, violations, strict=True):
-            trial.set_constraint(f"{c.indicator} {c.op} {c.bound:g}", v)
-        feasible = all(v <= 0 for v in violations)
-        if math.isfinite(value):
-            opt.tell(trial, value)
-        else:
-            opt.tell(trial, state=optuna.trial.TrialState.FAIL)
+        value, violations = _tell(opt, trial, objective, curves_of(doc), window)
         members.append(member)
         docs.append(doc)
-        history.append(
-            {
-                "number": number,
-                "label": member.label,
-                "values": values,
-                "objective": value if math.isfinite(value) else None,
-                "feasible": feasible,
-                "violations": [v if math.isfinite(v) else None for v in violations],
-            }
-        )
-    sign = 1.0 if objective.direction == "maximize" else -1.0
-    ok = [h for h in history if h["feasible"] and h["objective"] is not None]
-    best = max(ok, key=lambda h: (sign * h["objective"], -h["number"]))["number"] if ok else None
-    return SearchResult(members, docs, history, best)
+        history.append(history_entry(number, member, value, violations))
+    return SearchResult(members, docs, history, best_of(history, objective))
 
 
 def search_block(study: StudySpec, result: SearchResult) -> dict[str, Any]:

@@ -21,7 +21,7 @@ from backend.services import code_version
 from backend.store import TERMINAL, ExperimentRecord, NewMember, Store, StudyRecord
 from backend.validation import build_spec
 from lab.indicators import INDICATORS
-from lab.search import SearchSpec
+from lab.search import SearchSpec, best_of, replay
 from lab.study import Axis, Setting, StudyError, StudySpec, settings, table
 
 router = APIRouter(prefix="/api/studies", tags=["studies"])
@@ -65,8 +65,9 @@ class StudyCreate(ExperimentCreate):
     permutations: Annotated[int, Field(ge=1, le=1_000_000, strict=True)] = 10_000
     """RANOVA permutations of each verdict."""
     search: SearchSpec | None = None
-    """A search (Optuna TPE, seeded) over ranges instead of a grid of axes: validated here and
-    run by `alec sweep --study FILE`; the service does not run searches yet (422)."""
+    """A search (Optuna TPE, seeded) over ranges instead of a grid of axes: its experiments are
+    queued one at a time, each next setting suggested once the previous one completed, as
+    `alec sweep --search` suggests them (same seed, same settings)."""
 
 
 class Cell(BaseModel):
@@ -98,6 +99,46 @@ class SettingPublic(BaseModel):
     both have completed."""
 
 
+class SearchTrial(BaseModel):
+    """One completed trial of a search: its setting and how it scored."""
+
+    number: int
+    label: str
+    values: dict[str, Any]
+    """Searched path → the suggested value."""
+    objective: float | None
+    """The objective's indicator, mean over seeds in the summary window (None: not measured)."""
+    feasible: bool
+    """Every constraint met."""
+    violations: list[float | None]
+    """Per constraint, by how much it is violated (≤ 0: met)."""
+    experiment_id: int | None
+
+
+class SearchBest(BaseModel):
+    """The best feasible trial of a search so far."""
+
+    number: int
+    label: str
+    values: dict[str, Any]
+    objective: Cell
+    """The objective's indicator: mean ± 95 % CI over seeds in the summary window."""
+    experiment_id: int | None
+
+
+class SearchPublic(BaseModel):
+    """A search's spec, its history (the completed trials, in order) and the best so far."""
+
+    n: int
+    objective: str
+    seed: int
+    direction: Literal["maximize", "minimize"]
+    indicator: str
+    """The objective's indicator."""
+    history: list[SearchTrial]
+    best: SearchBest | None
+
+
 class StudyHead(BaseModel):
     """What the list and the study page both say of a study."""
 
@@ -123,6 +164,8 @@ class StudyPublic(StudyHead):
     experiments: list[int]
     """Its experiment ids."""
     settings: list[SettingPublic]
+    search: SearchPublic | None = None
+    """A search's history and best setting (None for a grid study)."""
     spec: dict[str, Any]
     """The StudySpec."""
 
@@ -173,13 +216,23 @@ def build_study(body: StudyCreate) -> tuple[StudySpec, list[Setting]]:
         raise _bad(["axes"], str(exc)) from None
 
 
+def _to_come(study: StudyRecord) -> int:
+    """A search's trials not queued yet."""
+    search = study.spec_json.get("search")
+    if search is None:
+        return 0
+    return max(0, int(search["n"]) - sum(m.baseline is None for m in study.members))
+
+
 def _status(study: StudyRecord, exps: list[ExperimentRecord | None]) -> StudyStatus:
     live = [e for e in exps if e is not None]
     states = {e.status for e in live}
-    if study.cancelled_at is not None and states - {"completed"}:
+    if study.cancelled_at is not None and (states - {"completed"} or _to_come(study)):
         return "cancelled"
     if "failed" in states:
         return "failed"
+    if states <= {"completed"} and _to_come(study):
+        return "running" if live else "queued"
     if states <= {"completed"}:
         return "completed"
     if states <= TERMINAL:
@@ -189,9 +242,12 @@ def _status(study: StudyRecord, exps: list[ExperimentRecord | None]) -> StudySta
     return "queued"
 
 
-def _progress(exps: list[ExperimentRecord | None]) -> float:
+def _progress(study: StudyRecord, exps: list[ExperimentRecord | None]) -> float:
     live = [e for e in exps if e is not None]
     total = sum(e.periods_total for e in live)
+    if study.cancelled_at is None and _to_come(study):
+        base = study.spec_json["base"]
+        total += _to_come(study) * int(base["trials"]) * (int(base["steps"]) // int(base["period"]))
     return min(1.0, sum(e.periods_done for e in live) / total) if total else 0.0
 
 
@@ -201,7 +257,7 @@ def _head(study: StudyRecord, exps: list[ExperimentRecord | None]) -> dict[str, 
         "id": study.id,
         "name": study.name,
         "status": _status(study, exps),
-        "progress": _progress(exps),
+        "progress": _progress(study, exps),
         "created_at": study.created_at,
         "axes": [a["path"] for a in study.spec_json.get("axes", [])],
     }
@@ -217,8 +273,51 @@ def _curves(store: Store, rec: ExperimentRecord | None) -> dict[str, Any] | None
     if rec is None or rec.status != "completed":
         return None
     spec = rec.layout()
-    m = analysis.matrices(store.period_results_raw(rec.id), spec.trials, spec.n_periods)
-    return {n: analysis.complete_trials(m, n) for n in m.indicators if n in INDICATORS}
+    return analysis.experiment_curves(store.period_results_raw(rec.id), spec.trials, spec.n_periods)
+
+
+def _search(
+    spec: StudySpec,
+    study: StudyRecord,
+    curves: list[dict[str, Any] | None],
+    rows: list[dict[str, Any]],
+) -> SearchPublic | None:
+    """The history of a search's completed trials (the sampler replayed over them) and the best
+    feasible one with its CI."""
+    if spec.search is None:
+        return None
+    done: list[dict[str, Any]] = []
+    ids: list[int | None] = []
+    for m, c in zip(study.members, curves, strict=True):
+        if m.baseline is not None:
+            continue
+        if c is None:
+            break
+        done.append(c)
+        ids.append(m.experiment_id)
+    objective = spec.search.parsed()
+    history = replay(spec, done)[0] if done else []
+    best = best_of(history, objective)
+    best_public = None
+    if best is not None:
+        row = rows[best]  # search trials come first, in order
+        cell = row["indicators"].get(objective.indicator, {"mean": None, "ci95": None, "n": 0})
+        best_public = SearchBest(
+            number=best,
+            label=history[best]["label"],
+            values=history[best]["values"],
+            objective=Cell(**cell),
+            experiment_id=ids[best],
+        )
+    return SearchPublic(
+        n=spec.search.n,
+        objective=spec.search.objective,
+        seed=spec.search.seed,
+        direction=objective.direction,
+        indicator=objective.indicator,
+        history=[SearchTrial(**h, experiment_id=i) for h, i in zip(history, ids, strict=True)],
+        best=best_public,
+    )
 
 
 def _public(store: Store, cache: Any, study: StudyRecord) -> StudyPublic:
@@ -233,7 +332,8 @@ def _public(store: Store, cache: Any, study: StudyRecord) -> StudyPublic:
         Setting(m.label, m.values, spec.base, m.baseline)  # the spec is not needed for the table
         for m in study.members
     ]
-    rows = table(spec, members, [_curves(store, e) for e in exps])
+    curves = [_curves(store, e) for e in exps]
+    rows = table(spec, members, curves)
     out = StudyPublic(
         **_head(study, exps),
         mode=spec.mode,
@@ -250,6 +350,7 @@ def _public(store: Store, cache: Any, study: StudyRecord) -> StudyPublic:
             )
             for row, m, e in zip(rows, study.members, exps, strict=True)
         ],
+        search=_search(spec, study, curves, rows),
         spec=study.spec_json,
     )
     cache.put(key, rev, out.model_dump_json().encode())
@@ -279,12 +380,6 @@ def create_study(
     baseline, each validated as `POST /api/experiments` validates one. A path the spec does
     not have, or a value its field refuses, is a 422 naming the axis and the value."""
     study, members = build_study(body)
-    if study.search is not None:
-        raise _bad(
-            ["search"],
-            "the service does not run searches yet; run it with `alec sweep --study FILE` "
-            "(the same JSON)",
-        )
     new = [
         NewMember(
             spec=s.spec,

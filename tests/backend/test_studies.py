@@ -6,13 +6,16 @@ from __future__ import annotations
 
 import json
 import math
-from typing import Any
+from collections.abc import Generator
+from typing import Any, cast
 
 import numpy as np
 
+from lab.indicators import INDICATORS
 from lab.stats import Z95
 from tests.backend.helpers import Api
 
+INDICATOR_NAMES = set(INDICATORS)
 TINY: dict[str, Any] = {"trials": 2, "steps": 4000, "period": 2000, "seed": 3}
 STUDY: dict[str, Any] = {
     "name": "T sweep",
@@ -194,18 +197,139 @@ def test_study_events_stay_off_the_experiment_streams(paused_api: Api) -> None:
     assert {e["id"] for e in seen} == {first["id"]}
 
 
-def test_search_block_is_validated_and_not_yet_run_by_the_service(paused_api: Api) -> None:
-    search = {
-        "n": 3,
-        "objective": "maximize energy; collisions <= 3",
-        "ranges": [{"path": "controller.qnet.temperature", "low": 0.02, "high": 0.5, "log": True}],
-    }
-    body = {**STUDY, "axes": [], "search": search}
-    bad = _post(paused_api, {**body, "search": {**search, "objective": "maximize joy"}})
+SEARCH: dict[str, Any] = {
+    "n": 3,
+    "objective": "maximize energy; collisions <= 3",
+    "ranges": [{"path": "controller.qnet.temperature", "low": 0.02, "high": 0.5, "log": True}],
+    "seed": 5,
+    "startup": 2,
+}
+SEARCH_STUDY: dict[str, Any] = {
+    **STUDY,
+    "name": "T search",
+    "axes": [],
+    "search": SEARCH,
+    "baselines": [],
+}
+
+
+def test_search_block_is_validated(paused_api: Api) -> None:
+    body = {**STUDY, "axes": [], "search": SEARCH}
+    bad = _post(paused_api, {**body, "search": {**SEARCH, "objective": "maximize joy"}})
     assert bad.status_code == 422 and "unknown indicator 'joy'" in bad.json()["message"], bad.text
     assert "search" in bad.json()["message"]
     both = _post(paused_api, {**body, "axes": STUDY["axes"]})
     assert both.status_code == 422 and "no axes" in both.json()["message"], both.text
-    r = _post(paused_api, body)
-    assert r.status_code == 422 and "alec sweep --study" in r.json()["message"], r.text
     assert paused_api.client.get("/api/studies").json()["count"] == 0
+
+
+def wait_study(api: Api, study_id: int, timeout: float = 300.0) -> dict[str, Any]:
+    import time
+
+    deadline = time.monotonic() + timeout
+    while (s := api.client.get(f"/api/studies/{study_id}").json())["status"] != "completed":
+        assert s["status"] in ("queued", "running"), s
+        assert time.monotonic() < deadline, f"study {study_id} still {s['status']}"
+        time.sleep(0.2)
+    out: dict[str, Any] = s
+    return out
+
+
+def local_search(study: dict[str, Any]) -> Any:
+    """`alec sweep --search`'s run of the same StudySpec, here."""
+    from lab.search import run_search
+    from lab.study import StudySpec, run_local
+
+    return run_search(StudySpec.model_validate(study["spec"]), lambda m: run_local([m])[0])
+
+
+def assert_same_as_local(api: Api, study: dict[str, Any], found: Any) -> None:
+    """The service's search suggested the local search's settings, in order, and every stored
+    period result equals the local one bit for bit; its history and best are the local ones."""
+    trials = [s for s in study["settings"] if s["baseline"] is None]
+    assert [s["values"] for s in trials] == [dict(m.values) for m in found.members]
+    assert [s["label"] for s in trials] == [m.label for m in found.members]
+    for row, doc in zip(trials, found.docs, strict=True):
+        local = [
+            (t, p, {k: float(v).hex() for k, v in period.items() if k in INDICATOR_NAMES})
+            for t, trial in enumerate(doc["trials"])
+            for p, period in enumerate(trial["periods"])
+        ]
+        stored = [
+            (t, p, {k: v for k, v in vals.items() if k in INDICATOR_NAMES})
+            for t, p, vals in _bits(api, row["experiment_id"])
+        ]
+        assert sorted(stored) == sorted(local)
+    search = study["search"]
+    got = [{k: v for k, v in h.items() if k != "experiment_id"} for h in search["history"]]
+    assert got == found.history
+    assert [h["experiment_id"] for h in search["history"]] == [s["experiment_id"] for s in trials]
+    if found.best is None:
+        assert search["best"] is None
+    else:
+        best = search["best"]
+        assert best["number"] == found.best
+        assert best["values"] == found.history[found.best]["values"]
+        cell = trials[found.best]["indicators"]["energy"]
+        assert best["objective"] == cell and cell["n"] == 2
+        assert math.isclose(cell["mean"], found.history[found.best]["objective"], rel_tol=1e-12)
+
+
+def test_search_runs_one_at_a_time_as_alec_sweep_search(api: Api) -> None:
+    r = _post(api, {**SEARCH_STUDY, "baselines": ["random"]})
+    assert r.status_code == 201, r.text
+    first = r.json()
+    # The first trial is queued at once, the baseline with it; the next come one by one.
+    assert [s["label"] for s in first["settings"]][1:] == ["random"]
+    assert first["settings"][0]["label"].startswith("#0 temperature=")
+    assert first["search"]["history"] == [] and first["search"]["best"] is None
+    assert first["progress"] == 0.0 and first["status"] == "queued"
+    done = wait_study(api, first["id"])
+    assert [s["label"][:2] for s in done["settings"]] == ["#0", "#1", "#2", "ra"]
+    assert done["progress"] == 1.0
+    assert_same_as_local(api, done, local_search(done))
+    again = local_search(done)  # the seeded search gives the same history twice
+    assert_same_as_local(api, done, again)
+
+
+def test_search_survives_a_server_restart(tmp_path: Any, executor: Any) -> None:
+    """The server stopped after the first trial: the next suggestions come from the database."""
+    import time
+
+    from tests.backend.helpers import make_settings, sqlite_url, start_api
+
+    settings = make_settings(sqlite_url(tmp_path), tmp_path)
+    run = cast(Generator[Api, None, None], start_api(settings, executor))
+    api = next(run)
+    study_id = _post(api, SEARCH_STUDY).json()["id"]
+    deadline = time.monotonic() + 120
+    while len(api.client.get(f"/api/studies/{study_id}").json()["settings"]) < 2:
+        assert time.monotonic() < deadline
+        time.sleep(0.05)
+    run.close()
+    again = cast(Generator[Api, None, None], start_api(settings, executor))
+    api = next(again)
+    try:
+        done = wait_study(api, study_id)
+        assert_same_as_local(api, done, local_search(done))
+    finally:
+        again.close()
+
+
+def test_cancelling_a_search_stops_its_suggestions(api: Api) -> None:
+    import time
+
+    study = _post(api, SEARCH_STUDY).json()
+    first = study["experiments"][0]
+    api.wait(first, until=("running", "completed"))
+    r = api.client.post(f"/api/studies/{study['id']}/cancel", headers=api.submit)
+    assert r.status_code == 200 and r.json()["status"] == "cancelled", r.text
+    time.sleep(1.0)
+    after = api.client.get(f"/api/studies/{study['id']}").json()
+    assert after["status"] == "cancelled"
+    if api.client.get(f"/api/experiments/{first}").json()["status"] == "cancelled":
+        assert after["experiments"] == [first]  # no next suggestion
+    assert len(after["experiments"]) <= 2
+    assert {
+        api.client.get(f"/api/experiments/{i}").json()["status"] for i in after["experiments"]
+    } <= {"cancelled", "completed"}

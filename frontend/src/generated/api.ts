@@ -3137,6 +3137,45 @@ export interface components {
             unstick_period: number;
         };
         /**
+         * SearchBest
+         * @description The best feasible trial of a search so far.
+         */
+        SearchBest: {
+            /** Number */
+            number: number;
+            /** Label */
+            label: string;
+            /** Values */
+            values: {
+                [key: string]: unknown;
+            };
+            objective: components["schemas"]["Cell"];
+            /** Experiment Id */
+            experiment_id: number | null;
+        };
+        /**
+         * SearchPublic
+         * @description A search's spec, its history (the completed trials, in order) and the best so far.
+         */
+        SearchPublic: {
+            /** N */
+            n: number;
+            /** Objective */
+            objective: string;
+            /** Seed */
+            seed: number;
+            /**
+             * Direction
+             * @enum {string}
+             */
+            direction: "maximize" | "minimize";
+            /** Indicator */
+            indicator: string;
+            /** History */
+            history: components["schemas"]["SearchTrial"][];
+            best: components["schemas"]["SearchBest"] | null;
+        };
+        /**
          * SearchSpec
          * @description A search instead of a grid: how many experiments, what they optimise, over which ranges.
          */
@@ -3169,6 +3208,28 @@ export interface components {
              * @default 10
              */
             startup: number;
+        };
+        /**
+         * SearchTrial
+         * @description One completed trial of a search: its setting and how it scored.
+         */
+        SearchTrial: {
+            /** Number */
+            number: number;
+            /** Label */
+            label: string;
+            /** Values */
+            values: {
+                [key: string]: unknown;
+            };
+            /** Objective */
+            objective: number | null;
+            /** Feasible */
+            feasible: boolean;
+            /** Violations */
+            violations: (number | null)[];
+            /** Experiment Id */
+            experiment_id: number | null;
         };
         /**
          * SensorSpec
@@ -3391,8 +3452,9 @@ export interface components {
              */
             permutations: number;
             /**
-             * @description A search (Optuna TPE, seeded) over ranges instead of a grid of axes: validated here and
-             *     run by `alec sweep --study FILE`; the service does not run searches yet (422).
+             * @description A search (Optuna TPE, seeded) over ranges instead of a grid of axes: its experiments are
+             *     queued one at a time, each next setting suggested once the previous one completed, as
+             *     `alec sweep --search` suggests them (same seed, same settings).
              */
             search?: components["schemas"]["SearchSpec"] | null;
         };
@@ -3434,6 +3496,7 @@ export interface components {
             experiments: number[];
             /** Settings */
             settings: components["schemas"]["SettingPublic"][];
+            search?: components["schemas"]["SearchPublic"] | null;
             /** Spec */
             spec: {
                 [key: string]: unknown;
@@ -5409,6 +5472,7 @@ export const qNetSpecRewardValues: ReadonlyArray<FlattenedDeepRequired<component
 export const scriptSpecSeekValues: ReadonlyArray<FlattenedDeepRequired<components>["schemas"]["ScriptSpec"]["seek"]> = ["below", "until_target"];
 export const scriptSpecSearchValues: ReadonlyArray<FlattenedDeepRequired<components>["schemas"]["ScriptSpec"]["search"]> = ["avoid_obstacles", "seek_light", "wall_following"];
 export const scriptSpecOtherwiseValues: ReadonlyArray<FlattenedDeepRequired<components>["schemas"]["ScriptSpec"]["otherwise"]> = ["avoid_obstacles", "seek_light", "wall_following"];
+export const searchPublicDirectionValues: ReadonlyArray<FlattenedDeepRequired<components>["schemas"]["SearchPublic"]["direction"]> = ["maximize", "minimize"];
 export const studyCreatePresetValues: ReadonlyArray<FlattenedDeepRequired<components>["schemas"]["StudyCreate"]["preset"]> = ["random", "ebii", "eb", "ebii-no-state", "ebii-no-state-change", "ebii-no-prediction", "ebii-no-energy", "ebii-no-welfare", "ebii-no-activity", "ebii-switch-no-state-change", "ebii-switch-no-prediction", "ebii-switch-no-energy-prediction", "ebii-switch-no-activity-prediction", "alec-i", "alec-ii", "alec-iii", "only-emotional", "only-cognitive", "no-learning", "lec", "scripted", "scripted-search"];
 export const studyCreateModeValues: ReadonlyArray<FlattenedDeepRequired<components>["schemas"]["StudyCreate"]["mode"]> = ["grid", "zip"];
 export const studyPublicStatusValues: ReadonlyArray<FlattenedDeepRequired<components>["schemas"]["StudyPublic"]["status"]> = ["queued", "running", "completed", "failed", "cancelled"];
