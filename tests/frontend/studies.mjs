@@ -4,7 +4,8 @@
 // its table's visible rows and columns, sorting by a column, the link to each experiment, and one
 // plot per indicator with a point and a CI bar per temperature; then a two-axis study's heat
 // maps; the PNG export of a plot and of a heat map. Screenshots: $ALEC_SCREENSHOTS/issue15-studies.png, issue15-study.png and
-// issue15-study-heatmap.png. Exit 0 = pass.
+// issue15-study-heatmap.png, issue15-study-search.png (a search's objective over its history and
+// its best setting). Exit 0 = pass.
 import { readFileSync } from 'node:fs';
 import { join } from 'node:path';
 import { apiJson, checks, dashboardOrigin, launch, scriptEnv, waitDone } from './lib.mjs';
@@ -131,6 +132,47 @@ try {
   check(rows === 4, `4 rows in the two-axis table (${rows})`);
   await pngExport(page, '#study-heatmaps figure[data-indicator="energy"]', `study-${grid.id}-energy-heatmap.png`);
   await page.screenshot({ path: join(SHOTS, 'issue15-study-heatmap.png'), fullPage: true });
+
+  // A search (3 trials, seeded TPE): the objective over its history, infeasible trials and the
+  // best marked, and the best feasible setting with its CI.
+  const search = await apiJson(API, '/api/studies', {
+    method: 'POST',
+    token: TOKEN,
+    body: {
+      name: 'EBII search', preset: 'ebii', trials: 2, steps: 4000, period: 2000, seed: 1,
+      search: { n: 3, objective: 'maximize energy; collisions <= 12', seed: 5, startup: 2,
+        ranges: [{ path: 'controller.qnet.temperature', low: 0.02, high: 0.5, log: true }] },
+    },
+  });
+  check(search.settings.length === 1 && search.search.history.length === 0, `a search starts with its first trial (${search.settings.length})`);
+  await page.goto(`${dash.url}/#/studies/${search.id}`);
+  await page.waitForSelector('#search-best');
+  await page.waitForSelector('h1 .badge[data-status="completed"]', { timeout: 300_000 });
+  const found = await apiJson(API, `/api/studies/${search.id}`);
+  check(found.status === 'completed' && found.search.history.length === 3, `search completed with 3 trials (${found.status}, ${found.search.history.length})`);
+  const plotted = await page.$$eval('#search-plot .search-point', (els) => els.map((e) => ({
+    number: Number(e.dataset.number), objective: Number(e.dataset.objective), feasible: e.dataset.feasible === 'true',
+    shape: e.tagName, best: e.classList.contains('best'),
+  })));
+  const wantPts = found.search.history.filter((t) => t.objective !== null).map((t) => ({
+    number: t.number, objective: t.objective, feasible: t.feasible, shape: t.feasible ? 'circle' : 'rect',
+    best: found.search.best?.number === t.number,
+  }));
+  check(plotted.length === 3 && JSON.stringify(plotted) === JSON.stringify(wantPts), `search plot: ${JSON.stringify(plotted)} = API's ${JSON.stringify(wantPts)}`);
+  const infeasible = await page.$$eval('#search-plot .search-point.infeasible', (els) => els.length);
+  check(infeasible === found.search.history.filter((t) => !t.feasible).length, `${infeasible} infeasible point(s) marked as hollow squares`);
+  const bestText = (await page.textContent('#search-best')).trim();
+  const b = found.search.best;
+  const wantBest = b
+    ? [`#${b.number} temperature=${b.values['controller.qnet.temperature'].toPrecision(4)}`,
+      `${b.objective.mean.toPrecision(3)} ± ${b.objective.ci95.toPrecision(2)} (n = 2)`, `experiment #${b.experiment_id}`]
+    : ['no feasible setting yet'];
+  check(bestText.startsWith('Best feasible setting: ') && wantBest.every((w) => bestText.includes(w)), `best setting text "${bestText}" has ${JSON.stringify(wantBest)}`);
+  check((await page.$$('#search-plot .best-mark')).length === (b ? 1 : 0), 'the best point is ringed');
+  const searchRows = await page.$$eval('#study-table tbody tr', (rs) => rs.map((r) => r.dataset.label));
+  check(searchRows.length === 3 && searchRows.every((l, i) => l.startsWith(`#${i} temperature=`)), `search table rows ${searchRows}`);
+  await pngExport(page, '#search-plot figure', `study-${search.id}-search.png`);
+  await page.screenshot({ path: join(SHOTS, 'issue15-study-search.png'), fullPage: true });
 } finally {
   await browser.close();
   await dash.close();

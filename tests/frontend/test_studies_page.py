@@ -1,5 +1,6 @@
 """Issue 15's dashboard half in headless Chromium against a real `alec serve`: the Studies list
-and a study's sortable table and per-indicator plot (tests/frontend/studies.mjs; screenshots
+and a study's sortable table, per-indicator plot, heat maps and a search's objective over its
+history with its best setting (tests/frontend/studies.mjs; screenshots
 artifacts/screenshots/issue15-*.png)."""
 
 from __future__ import annotations

@@ -2,7 +2,8 @@
 // values, each indicator's mean ± 95 % CI, the verdict against the baseline, the experiment),
 // sortable by any column; for a one-axis study each indicator against the axis value with CI
 // bars, for a two-axis study a heat map per indicator. A running study's page follows its
-// experiments' events. Every plot and heat map has a PNG button; the table a CSV one.
+// experiments' events. For a search, the objective over its history (infeasible trials and the
+// best marked) and the best feasible setting with its CI. Every plot and heat map has a PNG button; the table a CSV one.
 import { api, eventsUrl, TERMINAL, type Study, type StudySetting } from '../api';
 import { card, clear, csvButton, h, statusBadge } from '../dom';
 import { indicatorRange, indicatorTitle } from '../paper';
@@ -109,6 +110,74 @@ function sortedTable(study: Study): HTMLElement {
   return h('div', { class: 'table-wrap' }, h('table', { class: 'grid compact', id: 'study-table' }, h('thead', null, head), body));
 }
 
+/** An empty W × H plot for `indicator` and a function adding an SVG element to it. */
+function canvas(W: number, H: number, indicator: string) {
+  const svg = document.createElementNS(SVG, 'svg');
+  svg.setAttribute('viewBox', `0 0 ${W} ${H}`);
+  svg.setAttribute('width', String(W));
+  svg.setAttribute('height', String(H));
+  svg.dataset.indicator = indicator;
+  const add = (tag: string, attrs: Record<string, string | number>, text?: string) => {
+    const el = document.createElementNS(SVG, tag);
+    for (const [k, v] of Object.entries(attrs)) el.setAttribute(k, String(v));
+    if (text !== undefined) el.textContent = text;
+    svg.appendChild(el);
+    return el;
+  };
+  return { svg, add };
+}
+
+/** The best feasible setting of a search so far, with the objective's mean ± CI. */
+function searchBest(study: Study): HTMLElement | null {
+  const search = study.search;
+  if (!search) return null;
+  const best = search.best;
+  const text = best
+    ? [`#${best.number} `, h('strong', null, Object.entries(best.values).map(([k, v]) => `${k.split('.').pop()}=${typeof v === 'number' ? v.toPrecision(4) : valueText(v)}`).join(' ')),
+      ` · ${indicatorTitle(search.indicator)} ${fmt(best.objective.mean)} ± ${fmt(best.objective.ci95, 2)} (n = ${best.objective.n})`,
+      best.experiment_id ? [' · ', h('a', { href: `#/experiments/${best.experiment_id}` }, `experiment #${best.experiment_id}`)] : '']
+    : [search.history.length ? 'no feasible setting yet' : 'no trial has completed yet'];
+  return h('p', { id: 'search-best' }, 'Best feasible setting: ', ...text.flat());
+}
+
+/** A search's objective over its history: trial number across, the objective up; an infeasible
+ * trial is a hollow red square, the best feasible one a larger ringed point. */
+function searchPlot(study: Study): HTMLElement | null {
+  const search = study.search;
+  if (!search) return null;
+  const pts = search.history.filter((t) => t.objective !== null);
+  const wrap = h('div', { class: 'study-plots', id: 'search-plot' });
+  if (!pts.length) return wrap;
+  const W = 480, H = 240, L = 56, R = 14, T = 26, B = 34, PAD = 16;
+  const ys = pts.map((t) => t.objective as number);
+  let [y0, y1] = [Math.min(...ys), Math.max(...ys)];
+  if (y0 === y1) { y0 -= 1; y1 += 1; }
+  const pad = (y1 - y0) * 0.08;
+  [y0, y1] = [y0 - pad, y1 + pad];
+  const n = Math.max(search.n - 1, 1);
+  const sx = (x: number) => L + PAD + (x / n) * (W - L - R - 2 * PAD);
+  const sy = (y: number) => T + (1 - (y - y0) / (y1 - y0)) * (H - T - B);
+  const { svg, add } = canvas(W, H, search.indicator);
+  add('text', { x: W / 2, y: 14, 'text-anchor': 'middle', class: 'plot-title', 'font-size': 12, 'font-weight': 600 }, `${search.direction} ${indicatorTitle(search.indicator)} over the search`);
+  add('line', { x1: L, y1: H - B, x2: W - R, y2: H - B, stroke: '#888' });
+  add('line', { x1: L, y1: T, x2: L, y2: H - B, stroke: '#888' });
+  add('text', { x: L - 4, y: sy(y1) + 4, 'text-anchor': 'end', 'font-size': 10 }, fmt(y1, 3));
+  add('text', { x: L - 4, y: sy(y0), 'text-anchor': 'end', 'font-size': 10 }, fmt(y0, 3));
+  add('text', { x: (L + W - R) / 2, y: H - 4, 'text-anchor': 'middle', 'font-size': 10 }, 'search trial');
+  for (const t of pts) {
+    const [x, y] = [sx(t.number), sy(t.objective as number)];
+    const data = { 'data-number': t.number, 'data-objective': t.objective as number, 'data-feasible': String(t.feasible) };
+    const best = search.best?.number === t.number;
+    if (best) add('circle', { cx: x, cy: y, r: 8, fill: 'none', stroke: '#e0a000', 'stroke-width': 2, class: 'best-mark' });
+    if (t.feasible) add('circle', { cx: x, cy: y, r: 4, fill: '#3a7bd5', class: `search-point feasible${best ? ' best' : ''}`, ...data });
+    else add('rect', { x: x - 4, y: y - 4, width: 8, height: 8, fill: 'none', stroke: '#c0392b', 'stroke-width': 1.5, class: 'search-point infeasible', ...data });
+    add('text', { x, y: H - B + 14, 'text-anchor': 'middle', 'font-size': 10 }, String(t.number));
+  }
+  wrap.appendChild(pngFigure(svg, `study-${study.id}-search.png`, 'the search plot'));
+  wrap.appendChild(h('p', { class: 'muted' }, '● feasible · □ infeasible (a constraint not met) · ringed: the best feasible'));
+  return wrap;
+}
+
 /** Each indicator against a numeric axis value: mean with its 95 % CI bar, one small plot each. */
 function axisPlots(study: Study): HTMLElement | null {
   if (study.axes.length !== 1) return null;
@@ -133,18 +202,7 @@ function axisPlots(study: Study): HTMLElement | null {
     if (y0 === y1) { y0 -= 1; y1 += 1; }
     const sx = (x: number) => (x1 === x0 ? (L + W - R) / 2 : L + PAD + ((x - x0) / (x1 - x0)) * (W - L - R - 2 * PAD));
     const sy = (y: number) => T + (1 - (y - y0) / (y1 - y0)) * (H - T - B);
-    const svg = document.createElementNS(SVG, 'svg');
-    svg.setAttribute('viewBox', `0 0 ${W} ${H}`);
-    svg.setAttribute('width', String(W));
-    svg.setAttribute('height', String(H));
-    svg.dataset.indicator = name;
-    const add = (tag: string, attrs: Record<string, string | number>, text?: string) => {
-      const el = document.createElementNS(SVG, tag);
-      for (const [k, v] of Object.entries(attrs)) el.setAttribute(k, String(v));
-      if (text !== undefined) el.textContent = text;
-      svg.appendChild(el);
-      return el;
-    };
+    const { svg, add } = canvas(W, H, name);
     add('text', { x: W / 2, y: 14, 'text-anchor': 'middle', class: 'plot-title', 'font-size': 12, 'font-weight': 600 }, `${indicatorTitle(name)} vs ${axis.split('.').pop()}`);
     add('line', { x1: L, y1: H - B, x2: W - R, y2: H - B, stroke: '#888' });
     add('line', { x1: L, y1: T, x2: L, y2: H - B, stroke: '#888' });
@@ -182,18 +240,7 @@ function heatMaps(study: Study): HTMLElement | null {
     const [lo, hi] = [Math.min(...means), Math.max(...means)];
     const CW = 84, CH = 40, L = 70, T = 34;
     const W = Math.max(260, L + CW * xs.length + 10), H = T + CH * ys.length + 42;
-    const svg = document.createElementNS(SVG, 'svg');
-    svg.setAttribute('viewBox', `0 0 ${W} ${H}`);
-    svg.setAttribute('width', String(W));
-    svg.setAttribute('height', String(H));
-    svg.dataset.indicator = name;
-    const add = (tag: string, attrs: Record<string, string | number>, text?: string) => {
-      const el = document.createElementNS(SVG, tag);
-      for (const [k, v] of Object.entries(attrs)) el.setAttribute(k, String(v));
-      if (text !== undefined) el.textContent = text;
-      svg.appendChild(el);
-      return el;
-    };
+    const { svg, add } = canvas(W, H, name);
     add('text', { x: W / 2, y: 14, 'text-anchor': 'middle', class: 'plot-title', 'font-size': 12, 'font-weight': 600 }, indicatorTitle(name));
     add('text', { x: L + (CW * xs.length) / 2, y: H - 6, 'text-anchor': 'middle', 'font-size': 10, class: 'axis-x' }, ax.split('.').pop() ?? ax);
     add('text', { x: 4, y: T - 8, 'font-size': 10, class: 'axis-y' }, ay.split('.').pop() ?? ay);
@@ -223,14 +270,19 @@ export const studyPage: Page = (root, route) => {
   root.append(box);
   let sub: Subscription | null = null;
   let timer: ReturnType<typeof setTimeout> | null = null;
+  const mine = new Set<number>();
   const render = (study: Study) => {
     clear(box,
       h('h1', null, study.name, ' ', statusBadge(study.status)),
       h('p', { class: 'muted', id: 'study-meta' },
-        `${study.settings.length} experiments · ${study.mode} over ${study.axes.join(', ')} · `,
+        `${study.settings.length} experiments · `,
+        study.search
+          ? `search of ${study.search.n} (seed ${study.search.seed}): ${study.search.objective} · `
+          : `${study.mode} over ${study.axes.join(', ')} · `,
         `summary: last ${study.summary_periods} period(s) · verdicts vs ${study.baseline ?? 'no baseline'} · `,
         `${Math.round(study.progress * 100)} % done`),
       card('Settings', sortedTable(study), [csvButton(`study-${study.id}.csv`, () => box.querySelector('#study-table'))]),
+      study.search ? card('Search', h('div', null, searchBest(study), searchPlot(study)), []) : null,
       axisPlots(study),
       heatMaps(study));
   };
@@ -242,8 +294,10 @@ export const studyPage: Page = (root, route) => {
     if (TERMINAL.has(study.status)) {
       sub?.close();
       sub = null;
-    } else if (!sub) {
-      const mine = new Set(study.experiments);
+    } else {
+      // A search's next trial appears once the previous one completed (whose events reload).
+      for (const e of study.experiments) mine.add(e);
+      if (sub) return;
       sub = subscribe(eventsUrl(), {
         onEvent: (ev) => {
           if (!mine.has(ev.id) || timer) return;
