@@ -101,12 +101,13 @@ try {
   // -- 5: the rules CSV has one column per bound ---------------------------------------------------
   // The table may still move from an earlier checkpoint's rule set to the last one: compare the
   // CSV with the rows shown when it was taken, once the two agree on a rule set.
-  let rulesCsv = [];
-  let shownRows = -1;
-  for (let attempt = 0; attempt < 5 && rulesCsv.length !== shownRows + 1; attempt += 1) {
+  let rulesCsv;
+  let shownRows;
+  for (let attempt = 0; attempt < 5; attempt += 1) {
     if (attempt) await page.waitForTimeout(1_000);
     rulesCsv = csvRows(await download('#rules [data-action="csv"]'));
     shownRows = await page.locator('[data-testid="rules-table"] tbody tr[data-rule]').count();
+    if (rulesCsv.length === shownRows + 1) break;
   }
   const widths = new Set(rulesCsv.map((r) => r.length));
   check(widths.size === 1 && rulesCsv[0].includes('energy_lo') && rulesCsv[0].includes('energy_hi') && shownRows >= 1 && rulesCsv.length === shownRows + 1,
