@@ -50,7 +50,8 @@ def test_study_runs_like_its_experiments_one_by_one(api: Api) -> None:
         "ebii temperature=0.3",
         "random",
     ]
-    assert study["status"] == "queued"
+    # the local executor may already have picked the first experiment up
+    assert study["status"] in ("queued", "running")
     ids = study["experiments"]
     for i in ids:
         assert api.wait(i)["status"] == "completed"
@@ -283,7 +284,7 @@ def test_search_runs_one_at_a_time_as_alec_sweep_search(api: Api) -> None:
     assert [s["label"] for s in first["settings"]][1:] == ["random"]
     assert first["settings"][0]["label"].startswith("#0 temperature=")
     assert first["search"]["history"] == [] and first["search"]["best"] is None
-    assert first["progress"] == 0.0 and first["status"] == "queued"
+    assert first["progress"] == 0.0 and first["status"] in ("queued", "running")
     done = wait_study(api, first["id"])
     assert [s["label"][:2] for s in done["settings"]] == ["#0", "#1", "#2", "ra"]
     assert done["progress"] == 1.0
