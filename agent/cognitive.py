@@ -100,10 +100,17 @@ class RuleBank:
         self._keep = 1.0 - spec.decay
 
     def learn(
-        self, idx: IntArray, x_prev: FloatArray, a_prev: IntArray, success: BoolArray, t: int
+        self,
+        idx: IntArray,
+        x_prev: FloatArray,
+        a_prev: IntArray,
+        success: BoolArray,
+        t: int,
+        positive: BoolArray | None = None,
     ) -> None:
         """Learn from the previous decision (x_prev[k], a_prev[k]) of trial idx[k] at trigger
-        step t; `success` by the controller's criterion (Eq. 5 or a positive transition).
+        step t; `success` by the controller's criterion (Eq. 5 or a positive transition) decides
+        extraction and, unless `positive` is given (CLARION's second criterion), PM/NM too.
 
         A no-op when the spec disables rule learning.
         """
@@ -122,6 +129,7 @@ class RuleBank:
             np.ascontiguousarray(x_prev, dtype=np.float64),
             np.asarray(a_prev, dtype=np.int64),
             np.asarray(success, dtype=np.bool_),
+            np.asarray(success if positive is None else positive, dtype=np.bool_),
             int(t),
             self.spec.granules,
             self._keep,

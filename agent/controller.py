@@ -93,6 +93,7 @@ def _script_step(
     energy: np.ndarray,
     energy_state: np.ndarray,
     welfare: np.ndarray,
+    activity: np.ndarray,
     light: np.ndarray,
     avail: np.ndarray,
     behaviour: np.ndarray,
@@ -101,13 +102,14 @@ def _script_step(
     `pack_script`."""
     seek_below, dark_below = script[0], script[1]
     search, otherwise, pinned, period = int(script[2]), int(script[3]), script[4], int(script[5])
-    until_target = script[6] != 0.0
+    until_target, stalled = script[6] != 0.0, script[7]
     for i in range(energy.shape[0]):
+        hungry = (energy_state[i] != 0) if until_target else (energy[i] < seek_below)
         if avail[i] > 0.0:
             behaviour[i] = 0  # avoid obstacles: turn the back to the releasing source
-        elif welfare[i] < pinned:  # 0: avoid obstacles, 2: wall following
-            behaviour[i] = 2 * ((t // period) % 2)
-        elif (energy_state[i] != 0) if until_target else (energy[i] < seek_below):
+        elif welfare[i] < pinned or (hungry and activity[i] < stalled):
+            behaviour[i] = 2 * ((t // period) % 2)  # 0: avoid obstacles, 2: wall following
+        elif hungry:
             behaviour[i] = search if light[i] <= dark_below else 1  # 1: seek light
         else:
             behaviour[i] = otherwise
@@ -117,10 +119,11 @@ def pack_script(spec: ControllerSpec) -> np.ndarray:
     """ScriptSpec as the array `_script_step` reads (zeros when there is no script)."""
     s = spec.script
     if s is None:
-        return np.zeros(7)
+        return np.zeros(8)
     index = BEHAVIOURS.index
     values = [s.seek_below, s.dark_below, index(s.search), index(s.otherwise)]
     values += [s.unstick_welfare, s.unstick_period, float(s.seek == "until_target")]
+    values += [s.unstick_activity]
     return np.array(values, dtype=np.float64)
 
 
@@ -220,6 +223,7 @@ class BatchController:
                 obs.energy,
                 self.gs.state[:, 0],
                 self.gs.value[:, 1],
+                self.gs.value[:, 2],
                 obs.light_intensity,
                 obs.availability,
                 self.behaviour,
@@ -302,13 +306,16 @@ class BatchController:
             return
         sel = np.flatnonzero(prev)
         ip = idx[sel]
+        positive = None
         if cog.version == "I":  # Eq. 5: the TD error of the emotion system's Q-nets
             success = td[sel] > cog.t_success
+            if cog.t_modify is not None:  # CLARION's second criterion (footnote 2)
+                positive = td[sel] > cog.t_modify
         elif cog.success_window == "interval":
             success = self.out.positive_since[ip].copy()
         else:
             success = self.out.positive[ip].copy()
-        rules.learn(ip, self.x_prev[ip], self.behaviour[ip], success, t)
+        rules.learn(ip, self.x_prev[ip], self.behaviour[ip], success, t, positive)
 
     # --- checkpoints --------------------------------------------------------------------------
 

@@ -141,6 +141,18 @@ _TABLE: list[tuple[str, str, str, ControllerSpec]] = [
         _derive(EBII, "alec-i", cognitive=CognitiveSpec(version="I").model_dump()),
     ),
     (
+        "alec-i-two-criteria",
+        "ALEC I with CLARION's two success criteria: Eq. 5 at T_success extracts rules, the TD"
+        " error above 0 counts a match as positive (the second criterion's form and threshold"
+        " are assumed; the paper found no difference)",
+        "§4.2.1, footnote 2 (not in a table)",
+        _derive(
+            EBII,
+            "alec-i-two-criteria",
+            cognitive=CognitiveSpec(version="I", t_modify=0.0).model_dump(),
+        ),
+    ),
+    (
         "alec-ii",
         "ALEC II: EBII plus rules; success = a positive homeostatic transition",
         "Table 5, ALEC II",
@@ -197,15 +209,15 @@ SCRIPTED = ControllerSpec(
     name="scripted",
     selector="scripted",
     qnet=None,
-    script=ScriptSpec(),
+    script=ScriptSpec(unstick_activity=0.2),  # docs/calibration.md §9: free itself when stalled
     triggers=TriggerSpec(mode="interval", interval=1),
 )
 _DIAGNOSTICS: list[tuple[str, str, ControllerSpec]] = [
     (
         "scripted",
         "DIAGNOSTIC, not from the paper: seeks light while energy is below 0.7, avoids obstacles"
-        " (turns its back) while a nearby source releases, frees itself when pinned, and rests"
-        " (avoid obstacles, still in the open) otherwise",
+        " (turns its back) while a nearby source releases, frees itself when pinned or stalled,"
+        " and rests (avoid obstacles, still in the open) otherwise",
         SCRIPTED,
     ),
     (

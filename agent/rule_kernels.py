@@ -249,16 +249,19 @@ def _learn_one(
     g: Any,
     a: int,
     success: bool,
+    positive: bool,
     t: int,
     granules: int,
     keep: float,
     t_expand: float,
     t_shrink: float,
 ) -> None:
-    """One trial's learning step for the decision (cell g, behaviour a) (spec §7.3 steps 1–6)."""
+    """One trial's learning step for the decision (cell g, behaviour a) (spec §7.3 steps 1–6):
+    `success` decides extraction, `positive` whether a match counts in PM or NM (the same
+    criterion in the paper's ALEC; CLARION's two criteria, footnote 2, may differ)."""
     R = meta.shape[0]
     D = g.shape[0]
-    col = PM if success else NM
+    col = PM if positive else NM
     trial[CLOCK] = t
 
     # 1. Decay: "decreased by 0.001 of their value in every trigger step" (paper §4.2.1).
@@ -391,6 +394,7 @@ def _learn_batch(
     x: Any,
     a: Any,
     success: Any,
+    positive: Any,
     t: int,
     granules: int,
     keep: float,
@@ -412,6 +416,7 @@ def _learn_batch(
             g,
             a[k],
             success[k],
+            positive[k],
             t,
             granules,
             keep,

@@ -332,6 +332,13 @@ class CognitiveSpec(Frozen):
     """[PAPER §5.2] at most this many rules; the least recently used is deleted first."""
     t_success: float = 0.2
     """[PAPER §5.2] T_success of Eq. 5 (version I)."""
+    t_modify: float | None = None
+    """Version I only: CLARION's second success criterion (paper §4.2.1 and footnote 2), used to
+    count a matching decision as a positive (PM) or negative (NM) match, while Eq. 5 with
+    `t_success` still decides extraction. None (the paper's ALEC) applies Eq. 5 to both. The
+    paper gives neither the form nor the threshold of CLARION's second criterion; [DEFAULT D23]
+    it is Eq. 5's TD error against this threshold (preset `alec-i-two-criteria`: 0, a positive
+    match is a decision that did better than the nets expected)."""
     t_expand: float = 2.0
     """[PAPER §5.2] T_expand of Eq. 6."""
     t_shrink: float = 1.0
@@ -345,6 +352,12 @@ class CognitiveSpec(Frozen):
     success_window: Literal["trigger", "interval"] = "trigger"
     """Version II: 'trigger' looks at the trigger step only; 'interval' at any step since the
     previous trigger ([DEFAULT D22] for LEC, whose fixed schedule misses the event steps)."""
+
+    @model_validator(mode="after")
+    def _criteria(self) -> Self:
+        if self.t_modify is not None and self.version != "I":
+            raise ValueError("t_modify: a second success criterion needs version 'I' (Eq. 5)")
+        return self
 
 
 Speed = Annotated[int, Field(ge=-100, le=100)]
@@ -446,6 +459,11 @@ class ScriptSpec(Frozen):
     """[DEFAULT] below this welfare (three or more bumps in a row) the robot is pinned: seek
     light held against a wall by Michel's no-slide rule never frees itself, and avoid
     obstacles stands still when the contact is where no sensor looks (a guard's corner)."""
+    unstick_activity: Unit = 0.0
+    """[DEFAULT] a hungry robot whose activity is below this is stalled and gets free as when
+    pinned: seek light steering around obstacles in a corner turns left and right by turns
+    without moving (both sides see a wall) and bumps nothing, so welfare never says so
+    (docs/calibration.md §9). 0: never (the first two calibrations)."""
     unstick_period: Annotated[int, Field(ge=1, le=10_000)] = 25
     """[DEFAULT] while pinned it alternates avoid obstacles and wall following in blocks of this
     many steps (each frees the robot from where the other is stuck)."""

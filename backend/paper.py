@@ -54,12 +54,12 @@ def world_of(rec: ExperimentRecord) -> str:
 
 @functools.cache
 def paper_presets() -> tuple[str, ...]:
-    """The presets of the paper's tables in the paper's order (diagnostic probes and custom
-    runs do not count). Imported here, not at the top: lab.reproduce imports the runner (numba,
-    torch), which the server does not need to start."""
-    from lab.reproduce import paper_controllers
+    """The presets of the paper's tables in the paper's order, then footnote 2's variant
+    (diagnostic probes and custom runs do not count). Imported here, not at the top:
+    lab.reproduce imports the runner (numba, torch), which the server does not need to start."""
+    from lab.reproduce import reproduction_controllers
 
-    return tuple(paper_controllers())
+    return tuple(reproduction_controllers())
 
 
 PAPER_WORLDS = (DEFAULT_WORLD, "gadanho2003")

@@ -20,10 +20,10 @@ runner; a test checks they agree)."""
 
 
 def _controllers(only: str | None) -> tuple[str, ...]:
-    from lab.reproduce import paper_controllers
+    from lab.reproduce import reproduction_controllers
 
     if only is None:
-        return tuple(paper_controllers())
+        return tuple(reproduction_controllers())
     names = tuple(n.strip() for n in only.split(",") if n.strip())
     unknown = [n for n in names if n not in PRESETS]
     if not names or unknown:
@@ -45,7 +45,8 @@ def reproduce_cmd(
     chunk: Annotated[int, typer.Option(help="Trials per resumable unit of work.")] = 20,
     jobs: Annotated[int, typer.Option(help="Worker processes.")] = 2,
     only: Annotated[
-        str | None, typer.Option(help="Comma-separated presets (default: Tables 3–5).")
+        str | None,
+        typer.Option(help="Comma-separated presets (default: Tables 3–5, footnote 2's variant)."),
     ] = None,
     list_only: Annotated[
         bool, typer.Option("--list", help="Print the results files' paths; run nothing.")

@@ -103,12 +103,14 @@ class NaiveController:
             res = self.q.trigger(self.x_prev, self.behaviour, r.phi, x_now)
             q_now = np.asarray(res.q_now, dtype=np.float64).reshape(-1)
             if self.rules is not None and self.spec.cognitive and self.spec.cognitive.learning:
-                ok = (
-                    r.positive
-                    if self.spec.cognitive.version == "II"
-                    else float(res.td) > self.spec.cognitive.t_success
-                )
-                self.rules.learn(self.x_prev, self.behaviour, bool(ok), t)
+                cog, pos = self.spec.cognitive, None
+                if cog.version == "II":
+                    ok = r.positive
+                else:
+                    td = np.asarray(res.td, dtype=np.float64).item()
+                    ok = td > cog.t_success
+                    pos = None if cog.t_modify is None else td > cog.t_modify
+                self.rules.learn(self.x_prev, self.behaviour, bool(ok), t, pos)
         else:
             q_now = self.q.q_values(x_now).reshape(-1)
         bonus = np.zeros(3)

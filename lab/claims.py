@@ -94,6 +94,9 @@ COMPARISONS: Final = (
     Comparison("alec-i", "ebii", dict.fromkeys(_ALL4, "different"), "§5.4.2"),
     Comparison("alec-ii", "ebii", dict.fromkeys(_ALL4, "different"), "§5.4.2"),
     Comparison("alec-ii", "alec-i", dict.fromkeys(_ALL4, "different"), "§5.4.2"),
+    # Footnote 2: one criterion or CLARION's two "did not affect the performance", "confirmed by
+    # the RANOVA test" (§4.2.1).
+    Comparison("alec-i-two-criteria", "alec-i", dict.fromkeys(_ALL4, "same"), "§4.2.1, footnote 2"),
     Comparison(
         "alec-ii",
         "alec-iii",

@@ -40,12 +40,22 @@ class ReproductionError(ValueError):
     """Existing output that does not belong to the requested reproduction."""
 
 
+EXTRA_CONTROLLERS: Final = ("alec-i-two-criteria",)
+"""Presets that are in no table but in a comparison the paper reports (footnote 2's CLARION
+variant against ALEC I, `lab.claims.COMPARISONS`); reproduced after the tables' rows."""
+
+
 def paper_controllers() -> list[str]:
     """The presets of every row of Tables 3, 4 and 5, in the paper's order, each once."""
     names: list[str] = []
     for table in TABLES:
         names += [row.preset for row in table.rows if row.preset not in names]
     return names
+
+
+def reproduction_controllers() -> list[str]:
+    """What `alec reproduce` runs by default: the tables' rows, then `EXTRA_CONTROLLERS`."""
+    return [*paper_controllers(), *EXTRA_CONTROLLERS]
 
 
 @dataclass(frozen=True)

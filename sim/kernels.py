@@ -43,6 +43,7 @@ from sim.khepera import (
     P_RELEASE_RADIUS,
     P_RELEASE_WINDOW,
     P_RELEASES,
+    P_SIDE_PUSH,
     P_WHEEL_BASE,
     PROBE_SX,
     PROBE_SY,
@@ -376,14 +377,23 @@ def after_move_kernel(
     dirty: np.ndarray,
 ) -> None:
     """BUMP (Michel's collision probes at 30 mm: the edge within bump_margin of an obstacle),
+    Michel's push away from an obstacle beside the robot (`PhysicsSpec.side_push_mm`),
     displacement of the step and the edge gap, after every robot has moved; a pymunk step that
     ended clear of every wall leaves its space clean (no cached arbiter)."""
     radius, margin, clean = params[P_RADIUS], params[P_BUMP_MARGIN], params[P_CLEAN_GAP]
+    push, frontal = params[P_SIDE_PUSH], params[P_FRONTAL_COS]
     for i in range(x.shape[0]):
         a[i] = wrap_angle(a[i])
-        g = nearest_gap(x[i], y[i], rects, radius)
-        gap[i] = g
+        g, ox, oy = nearest_obstacle(x[i], y[i], rects, radius)
         bump[i] = g < margin
+        norm = math.hypot(ox, oy)
+        if bump[i] and push > 0.0 and norm > 0.0:
+            c = (ox * math.cos(a[i]) - oy * math.sin(a[i])) / norm
+            if abs(c) < frontal:  # beside the robot: [SRC TestCollision] shifted away, turned
+                x[i] -= push * ox / norm
+                y[i] -= push * oy / norm
+                g = nearest_gap(x[i], y[i], rects, radius)
+        gap[i] = g
         disp[i] = math.hypot(x[i] - px[i], y[i] - py[i])
         if contact[i] and g > clean:
             dirty[i] = False

@@ -111,6 +111,7 @@ PARAM_NAMES = (
     "clean_gap",
     "new_hit",
     "facing_cos",
+    "side_push",
 )
 (
     P_RADIUS,
@@ -145,6 +146,7 @@ PARAM_NAMES = (
     P_CLEAN_GAP,
     P_NEW_HIT,
     P_FACING_COS,
+    P_SIDE_PUSH,
 ) = range(len(PARAM_NAMES))
 """Index of each packed parameter (plain ints: numba reads them as compile-time constants)."""
 
@@ -192,6 +194,7 @@ def pack_params(w: WorldSpec) -> np.ndarray:
         "clean_gap": ph.skin_mm + ph.collision_slop_mm + 0.5,
         "new_hit": 1.0 if e.release_needs_new_hit else 0.0,
         "facing_cos": math.cos(e.release_facing_rad),
+        "side_push": ph.side_push_mm,
     }
     return np.array([values[n] for n in PARAM_NAMES], dtype=np.float64)
 

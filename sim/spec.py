@@ -155,6 +155,12 @@ class PhysicsSpec(Frozen):
     following never crashes, at ±45° it sometimes does, as the paper says."""
     collision_slop_mm: Annotated[float, Field(ge=0, le=2)] = 0.1
     """[DEFAULT] pymunk collision slop: allowed overlap before correction."""
+    side_push_mm: Annotated[float, Field(ge=0, le=5)] = 0.0
+    """[SRC TestCollision] after a step that ends with BUMP from an obstacle outside the frontal
+    octant (of the heading or of the back), the robot is pushed this far straight away from it:
+    Michel puts the robot back 'shifted by −offset/11', about one pixel away from what its
+    probe hit, and keeps the new heading. So a robot turning beside a wall leaves its contact
+    in a step or two; 0 (the first two calibrations) leaves it touching while it spins."""
     renew_each_period: bool = False
     """Every period starts with fresh pymunk spaces (`ContactSolver.renew`), so a run resumed
     from a checkpoint (taken at a period's end) is bit-identical to the uninterrupted one. False
@@ -362,16 +368,23 @@ def michel_world() -> WorldSpec:
 GADANHO2003_FILE = Path(__file__).with_name("gadanho2003.json")
 """The first calibration's world, as data: later changes to the defaults above cannot reach it."""
 GADANHO2003V2_FILE = Path(__file__).with_name("gadanho2003v2.json")
-"""The second calibration's world (docs/calibration.md §6), the default of every command."""
+"""The second calibration's world (docs/calibration.md §6–§8)."""
+GADANHO2003V3_FILE = Path(__file__).with_name("gadanho2003v3.json")
+"""The third calibration's world (docs/calibration.md §9), the default of every command."""
 
 GADANHO2003_ADDED: dict[str, dict[str, object]] = {
     "energy": {"release_facing_rad": math.pi, "release_needs_new_hit": False},
-    "physics": {"renew_each_period": False},
+    "physics": {"renew_each_period": False, "side_push_mm": 0.0},
 }
 """Fields added to WorldSpec after `gadanho2003` was frozen, with the values that mean what the
 frozen file meant (any bump counts, releases chain without a new hit, contact spaces never
 renewed). Their defaults are the same values; stating them here keeps the frozen world frozen
 if a default ever changes."""
+
+
+GADANHO2003V2_ADDED: dict[str, dict[str, object]] = {"physics": {"side_push_mm": 0.0}}
+"""Fields added after `gadanho2003v2` was frozen, with the values that mean what its file meant
+(no push away from a contact beside the robot)."""
 
 
 def _frozen(path: Path, added: dict[str, dict[str, object]] | None = None) -> WorldSpec:
@@ -392,7 +405,15 @@ def gadanho2003v2_world() -> WorldSpec:
     """The world of the second calibration (docs/calibration.md §6), frozen on 2026-12-17: a
     release needs a new hit bumped into the source, sources give five releases and recover in
     8,000 steps, half the first calibration's consumption. Checksum-pinned like `gadanho2003`."""
-    return _frozen(GADANHO2003V2_FILE)
+    return _frozen(GADANHO2003V2_FILE, GADANHO2003V2_ADDED)
+
+
+def gadanho2003v3_world() -> WorldSpec:
+    """The world of the third calibration (docs/calibration.md §9), frozen on 2026-12-21:
+    `gadanho2003v2` with Michel's push away from an obstacle beside the robot
+    (`PhysicsSpec.side_push_mm` = one 2 mm pixel), so that a robot turning beside a wall leaves
+    the contact instead of touching it for the whole turn. Checksum-pinned like the others."""
+    return _frozen(GADANHO2003V3_FILE)
 
 
 WORLD_PRESETS = {
@@ -400,8 +421,9 @@ WORLD_PRESETS = {
     "michel": michel_world,
     "gadanho2003": gadanho2003_world,
     "gadanho2003v2": gadanho2003v2_world,
+    "gadanho2003v3": gadanho2003v3_world,
 }
-DEFAULT_WORLD = "gadanho2003v2"
+DEFAULT_WORLD = "gadanho2003v3"
 """The world `alec run`, the dashboard's form, the API and `make reproduce` use unless told."""
 
 

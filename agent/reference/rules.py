@@ -114,14 +114,18 @@ class ScalarRuleSystem:
 
     # learning
 
-    def learn(self, x: FloatArray, a: int, success: bool, t: int) -> None:
-        """Spec §7.3 steps 1–6 for the decision (x, a)."""
+    def learn(
+        self, x: FloatArray, a: int, success: bool, t: int, positive: bool | None = None
+    ) -> None:
+        """Spec §7.3 steps 1–6 for the decision (x, a); `positive` (default: `success`) decides
+        whether a match counts in PM or NM, `success` whether a rule is extracted."""
         if not self.spec.learning:
             return
         self.clock = t
         g = self.cell(x)
         keep = 1.0 - self.spec.decay
-        col = PM if success else NM
+        positive = success if positive is None else positive
+        col = PM if positive else NM
         # 1. decay everything
         for counts in self.match_all:
             counts[PM] *= keep
@@ -140,7 +144,7 @@ class ScalarRuleSystem:
             if rule.behaviour != a:
                 continue
             if self.contains(rule.lo, rule.hi, g):
-                if success:
+                if positive:
                     rule.pm += 1.0
                 else:
                     rule.nm += 1.0

@@ -478,6 +478,42 @@ def test_kernels_match_the_scalar_reference(case: str) -> None:
         assert min(totals.values()) > 0, totals  # every operation was exercised
 
 
+def test_two_criteria_kernels_match_the_reference() -> None:
+    """CLARION's two criteria (footnote 2): extraction by one, PM/NM by an independent other."""
+    spec = CognitiveSpec(version="I", t_modify=0.0, t_expand=0.6, t_shrink=0.3, max_rules=8)
+    bank, ref = RuleBank(1, spec), ScalarRuleSystem(spec)
+    rng = np.random.default_rng(5)
+    for t, (x, a, s) in enumerate(decisions(11, 400), start=1):
+        positive = bool(rng.random() < 0.5)
+        bank.learn(ONE, x[None], np.array([a]), np.array([s]), 7 * t, np.array([positive]))
+        ref.learn(x, a, s, 7 * t, positive)
+        assert_same_state(canon(bank.get_state(0)), ref.get_state(), f"at step {t}")
+    assert ref.events["extractions"] > 0
+
+
+def test_the_second_criterion_counts_matches_and_the_first_extracts() -> None:
+    spec = CognitiveSpec(version="I", t_modify=0.0, **FROZEN)
+    bank = RuleBank(1, spec)
+    cell, x = (1, 2, 3, 4, 0, 1), state_x((1, 2, 3, 4, 0, 1))[None]
+    # A failure by the first criterion extracts nothing, even when the second calls it positive.
+    bank.learn(ONE, x, np.array([2]), np.array([False]), 1, np.array([True]))
+    assert bank.n_rules(0) == 0 and bank.match_all[0, 2, PM] == 1.0
+    learn(bank, cell, 2, True, 2)  # extracted by the first criterion
+    assert bank.n_rules(0) == 1
+    # The rule's counts follow the second criterion only.
+    bank.learn(ONE, x, np.array([2]), np.array([True]), 3, np.array([False]))
+    bank.learn(ONE, x, np.array([2]), np.array([False]), 4, np.array([True]))
+    slot = int(np.flatnonzero(bank.meta[0, :, BEH] == 2)[0])
+    keep = 1.0 - spec.decay
+    assert bank.counts[0, slot, 0, PM] == pytest.approx(1.0)
+    assert bank.counts[0, slot, 0, NM] == pytest.approx(keep)
+
+
+def test_a_second_criterion_needs_version_one() -> None:
+    with pytest.raises(ValueError, match="t_modify"):
+        CognitiveSpec(version="II", t_modify=0.0)
+
+
 # --- batch invariance and checkpoints ----------------------------------------------------------
 
 

@@ -99,7 +99,9 @@ def test_presets_json_lists_every_preset_with_its_paper_row() -> None:
     assert {"random", "ebii", "alec-i", "alec-ii", "alec-iii", "lec", "no-learning"} <= names
     assert all(set(r) == {"name", "description", "paper_ref", "diagnostic", "spec"} for r in rows)
     paper = [r for r in rows if not r["diagnostic"]]
-    assert all(r["paper_ref"].startswith("Table") for r in paper)
+    # a table's row, or (footnote 2's variant) the section that describes it
+    assert all(r["paper_ref"].startswith(("Table", "§")) for r in paper)
+    assert {r["name"] for r in paper if r["paper_ref"].startswith("§")} == {"alec-i-two-criteria"}
     diagnostic = [r for r in rows if r["diagnostic"]]
     assert {r["name"] for r in diagnostic} == {"scripted", "scripted-search"}
     assert all(r["description"].startswith("DIAGNOSTIC, not from the paper") for r in diagnostic)

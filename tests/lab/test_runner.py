@@ -90,3 +90,33 @@ def test_indices_are_validated() -> None:
         Batch(small("random"), [1, 1])
     with pytest.raises(ValueError, match="outside"):
         Batch(small("random"), [6])
+
+
+def test_clarions_two_criteria_differ_from_alec_i_only_by_the_second() -> None:
+    """Footnote 2's preset with its second threshold set to T_success is ALEC I, bit for bit;
+    at 0 (the preset) the rule statistics, and so the run, change."""
+    one = get_preset("alec-i")
+    two = get_preset("alec-i-two-criteria")
+    assert two.cognitive is not None and two.cognitive.t_modify == 0.0
+    same = two.model_copy(
+        update={
+            "name": "alec-i",
+            "cognitive": two.cognitive.model_copy(update={"t_modify": one.cognitive.t_success}),
+        }
+    )
+
+    def counts(spec: object) -> tuple[list[object], np.ndarray]:
+        exp = ExperimentSpec.model_validate(
+            {"controller": spec, "trials": 2, "steps": 20000, "period": 10000, "seed": 3}
+        )
+        batch = Batch(exp, [0, 1])
+        records = [batch.run_period() or batch.acc.copy() for _ in range(2)]
+        assert batch.ctrl.rules is not None
+        return records, batch.ctrl.rules.match_all.copy()
+
+    base, base_counts = counts(one)
+    alike, alike_counts = counts(same)
+    _, other_counts = counts(two)
+    assert np.array_equal(base_counts, alike_counts)
+    assert all(np.array_equal(a, b) for a, b in zip(base, alike, strict=True))
+    assert not np.array_equal(base_counts, other_counts)

@@ -19,14 +19,14 @@ from scipy import stats
 from agent.presets import get_preset
 from lab.spec import ExperimentSpec
 from lab.stats import summary
-from sim.spec import WorldSpec, world_preset
+from sim.spec import DEFAULT_WORLD, WorldSpec, world_preset
 
 TRIALS, STEPS = 8, 120_000
 
 
 def one_source_world() -> WorldSpec:
-    w = world_preset("gadanho2003v2")
-    return w.model_copy(update={"sources": w.sources[:1], "name": "gadanho2003v2-one-source"})
+    w = world_preset(DEFAULT_WORLD)
+    return w.model_copy(update={"sources": w.sources[:1], "name": f"{DEFAULT_WORLD}-one-source"})
 
 
 def spec(controller: str, world: WorldSpec) -> ExperimentSpec:
@@ -41,10 +41,10 @@ def spec(controller: str, world: WorldSpec) -> ExperimentSpec:
 
 
 SPECS = {
-    ("scripted", False): spec("scripted", world_preset("gadanho2003v2")),
-    ("random", False): spec("random", world_preset("gadanho2003v2")),
+    ("scripted", False): spec("scripted", world_preset(DEFAULT_WORLD)),
+    ("random", False): spec("random", world_preset(DEFAULT_WORLD)),
     ("scripted", True): spec("scripted", one_source_world()),
-    ("no-learning", False): spec("no-learning", world_preset("gadanho2003v2")),
+    ("no-learning", False): spec("no-learning", world_preset(DEFAULT_WORLD)),
 }
 
 pytestmark = [pytest.mark.slow, pytest.mark.background(*SPECS.values())]

@@ -364,3 +364,23 @@ def test_avoid_obstacles_stands_still_once_clear(
     assert tuple(cmd[0]) == expected == behaviour_reference(AVOID, prox, [0.0] * 8, spec)
     forward = BehaviourSpec(avoid_clear="forward")
     assert behaviour_reference(AVOID, [0.0] * 8, [0.0] * 8, forward) == (10.0, 10.0)
+
+
+@pytest.mark.parametrize(("push", "contact_steps"), [(0.0, 16), (2.0, 1)])
+def test_a_robot_turning_beside_a_wall_is_pushed_off_it(push: float, contact_steps: int) -> None:
+    """[SRC TestCollision] a hit outside the frontal octant puts the robot back shifted away
+    from the obstacle, keeping its new heading (`PhysicsSpec.side_push_mm`, gadanho2003v3):
+    a robot spinning with a wall on its left leaves the contact at once. Without the push (the
+    first two worlds) it touches the wall for the whole half turn."""
+    physics = gadanho2003_world().physics.model_copy(update={"side_push_mm": push})
+    # Heading up the arena (α = π/2 in Michel's Y-down frame), the left wall 1 mm from the edge.
+    r = OPEN.robot.radius_mm
+    spec = OPEN.model_copy(update={"physics": physics, "start_pose": (r + 1.0, 500.0, math.pi / 2)})
+    w = BatchWorld(spec, np.arange(1))
+    bumps = []
+    for _ in range(16):  # a half turn on the spot, clockwise
+        w.sense()
+        w.move(np.array([[10.0, -10.0]]))
+        bumps.append(bool(w.bump[0]))
+    assert sum(bumps) == contact_steps, bumps
+    assert w.x[0] == pytest.approx(r + 1.0 + push * contact_steps)

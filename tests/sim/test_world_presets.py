@@ -14,7 +14,9 @@ from sim.spec import (
     DEFAULT_WORLD,
     GADANHO2003_ADDED,
     GADANHO2003_FILE,
+    GADANHO2003V2_ADDED,
     GADANHO2003V2_FILE,
+    GADANHO2003V3_FILE,
     WORLD_PRESETS,
     EnergySpec,
     PhysicsSpec,
@@ -25,6 +27,7 @@ from sim.spec import (
 FROZEN = {
     GADANHO2003_FILE: "f7c249e8f5bdf66a8f9d6b6d55cd3e8cc51268605cf3ff9a3e85d93d0831012d",
     GADANHO2003V2_FILE: "7080e43397ed588a79669d747db2e97c5bf50120d640991d5966307546a2faa0",
+    GADANHO2003V3_FILE: "a00a51b3aa21659b62c60651baf795327595604e01049bd18a377975a9b07622",
 }
 
 
@@ -34,11 +37,30 @@ def test_frozen_world_file_is_unchanged(path: Path) -> None:
     assert digest == FROZEN[path], f"{path.name} is frozen; make a new world instead"
 
 
-def test_gadanho2003v2_means_what_the_file_says() -> None:
+def test_gadanho2003v3_means_what_the_file_says() -> None:
     """Every field is stored: a field added to WorldSpec later, with a default, would make the
     dump differ from the file and fail here instead of silently changing the frozen world."""
-    world = world_preset("gadanho2003v2")
-    assert world.model_dump(mode="json") == json.loads(GADANHO2003V2_FILE.read_text())
+    world = world_preset("gadanho2003v3")
+    assert world.model_dump(mode="json") == json.loads(GADANHO2003V3_FILE.read_text())
+
+
+def test_gadanho2003v2_means_what_the_file_says() -> None:
+    """The second world's file predates the side push; it takes the value that reproduces it
+    (`GADANHO2003V2_ADDED`: none), and nothing else may be missing from the file."""
+    dump = world_preset("gadanho2003v2").model_dump(mode="json")
+    assert dump["physics"].pop("side_push_mm") == 0.0
+    assert GADANHO2003V2_ADDED == {"physics": {"side_push_mm": 0.0}}
+    assert dump == json.loads(GADANHO2003V2_FILE.read_text())
+
+
+def test_the_third_world_is_the_second_with_michels_side_push() -> None:
+    v2 = world_preset("gadanho2003v2").model_dump(mode="json")
+    v3 = world_preset("gadanho2003v3").model_dump(mode="json")
+    assert v3.pop("name") == "gadanho2003v3" and v2.pop("name") == "gadanho2003v2"
+    pixel = world_preset("gadanho2003v3").sensors.pixel_mm
+    assert v3["physics"].pop("side_push_mm") == 2.0 == pixel  # one of Michel's pixels
+    assert v2["physics"].pop("side_push_mm") == 0.0
+    assert v2 == v3
 
 
 def test_gadanho2003_means_what_the_file_says() -> None:
@@ -60,9 +82,10 @@ def test_fields_added_after_the_first_freeze_default_to_its_meaning() -> None:
     assert energy.release_facing_rad == math.pi
     assert energy.release_needs_new_hit is False
     assert PhysicsSpec().renew_each_period is False
+    assert PhysicsSpec().side_push_mm == 0.0
     assert {
         "energy": {"release_facing_rad": math.pi, "release_needs_new_hit": False},
-        "physics": {"renew_each_period": False},
+        "physics": {"renew_each_period": False, "side_push_mm": 0.0},
     } == GADANHO2003_ADDED
 
 
@@ -71,15 +94,17 @@ def test_gadanho2003_holds_the_calibrated_energy_values() -> None:
     assert (energy.gain, energy.rear_threshold) == (0.05, 0.2)  # docs/calibration.md step 3
 
 
-def test_the_default_world_is_the_second_calibration() -> None:
-    assert DEFAULT_WORLD == "gadanho2003v2"
+def test_the_default_world_is_the_third_calibration() -> None:
+    assert DEFAULT_WORLD == "gadanho2003v3"
     world = world_preset(DEFAULT_WORLD)
     assert world.energy.release_needs_new_hit and world.energy.release_facing_rad < math.pi
-    assert world.physics.renew_each_period
+    assert world.physics.renew_each_period and world.physics.side_push_mm > 0
 
 
 def test_world_presets_are_listed_and_unknown_names_explained() -> None:
-    assert {"default", "michel", "gadanho2003", "gadanho2003v2"} <= set(WORLD_PRESETS)
+    assert {"default", "michel", "gadanho2003", "gadanho2003v2", "gadanho2003v3"} <= set(
+        WORLD_PRESETS
+    )
     assert world_preset("default") == default_world()
     with pytest.raises(KeyError, match="unknown world 'nope'; known: default, gadanho2003"):
         world_preset("nope")

@@ -807,6 +807,16 @@ export interface components {
              */
             t_success: number;
             /**
+             * T Modify
+             * @description Version I only: CLARION's second success criterion (paper §4.2.1 and footnote 2), used to
+             *     count a matching decision as a positive (PM) or negative (NM) match, while Eq. 5 with
+             *     `t_success` still decides extraction. None (the paper's ALEC) applies Eq. 5 to both. The
+             *     paper gives neither the form nor the threshold of CLARION's second criterion; [DEFAULT D23]
+             *     it is Eq. 5's TD error against this threshold (preset `alec-i-two-criteria`: 0, a positive
+             *     match is a decision that did better than the nets expected).
+             */
+            t_modify?: number | null;
+            /**
              * T Expand
              * @description [PAPER §5.2] T_expand of Eq. 6.
              * @default 2
@@ -1584,7 +1594,7 @@ export interface components {
          *       "seed": 0,
          *       "steps": 100000,
          *       "trials": 4,
-         *       "world": "gadanho2003v2"
+         *       "world": "gadanho2003v3"
          *     }
          * @example {
          *       "controller": {
@@ -1611,13 +1621,13 @@ export interface components {
              * @example alec-ii
              * @enum {unknown}
              */
-            preset?: "random" | "ebii" | "eb" | "ebii-no-state" | "ebii-no-state-change" | "ebii-no-prediction" | "ebii-no-energy" | "ebii-no-welfare" | "ebii-no-activity" | "ebii-switch-no-state-change" | "ebii-switch-no-prediction" | "ebii-switch-no-energy-prediction" | "ebii-switch-no-activity-prediction" | "alec-i" | "alec-ii" | "alec-iii" | "only-emotional" | "only-cognitive" | "no-learning" | "lec" | "scripted" | "scripted-search";
+            preset?: "random" | "ebii" | "eb" | "ebii-no-state" | "ebii-no-state-change" | "ebii-no-prediction" | "ebii-no-energy" | "ebii-no-welfare" | "ebii-no-activity" | "ebii-switch-no-state-change" | "ebii-switch-no-prediction" | "ebii-switch-no-energy-prediction" | "ebii-switch-no-activity-prediction" | "alec-i" | "alec-i-two-criteria" | "alec-ii" | "alec-iii" | "only-emotional" | "only-cognitive" | "no-learning" | "lec" | "scripted" | "scripted-search";
             /** @description A full controller spec (omitted fields take their defaults); give this or `preset`. */
             controller?: components["schemas"]["ControllerSpec"] | null;
             /**
              * World
              * @description A WorldSpec object or a world preset name (`GET /api/presets` lists them); default: the
-             *     calibrated reproduction world, 'gadanho2003v2'.
+             *     calibrated reproduction world, 'gadanho2003v3'.
              */
             world?: components["schemas"]["WorldSpec"] | string | null;
             /**
@@ -2770,6 +2780,16 @@ export interface components {
              */
             collision_slop_mm: number;
             /**
+             * Side Push Mm
+             * @description [SRC TestCollision] after a step that ends with BUMP from an obstacle outside the frontal
+             *     octant (of the heading or of the back), the robot is pushed this far straight away from it:
+             *     Michel puts the robot back 'shifted by −offset/11', about one pixel away from what its
+             *     probe hit, and keeps the new heading. So a robot turning beside a wall leaves its contact
+             *     in a step or two; 0 (the first two calibrations) leaves it touching while it spins.
+             * @default 0
+             */
+            side_push_mm: number;
+            /**
              * Renew Each Period
              * @description Every period starts with fresh pymunk spaces (`ContactSolver.renew`), so a run resumed
              *     from a checkpoint (taken at a period's end) is bit-identical to the uninterrupted one. False
@@ -3129,6 +3149,15 @@ export interface components {
              */
             unstick_welfare: number;
             /**
+             * Unstick Activity
+             * @description [DEFAULT] a hungry robot whose activity is below this is stalled and gets free as when
+             *     pinned: seek light steering around obstacles in a corner turns left and right by turns
+             *     without moving (both sides see a wall) and bumps nothing, so welfare never says so
+             *     (docs/calibration.md §9). 0: never (the first two calibrations).
+             * @default 0
+             */
+            unstick_activity: number;
+            /**
              * Unstick Period
              * @description [DEFAULT] while pinned it alternates avoid obstacles and wall following in blocks of this
              *     many steps (each frees the robot from where the other is stuck).
@@ -3386,13 +3415,13 @@ export interface components {
              * @example alec-ii
              * @enum {unknown}
              */
-            preset?: "random" | "ebii" | "eb" | "ebii-no-state" | "ebii-no-state-change" | "ebii-no-prediction" | "ebii-no-energy" | "ebii-no-welfare" | "ebii-no-activity" | "ebii-switch-no-state-change" | "ebii-switch-no-prediction" | "ebii-switch-no-energy-prediction" | "ebii-switch-no-activity-prediction" | "alec-i" | "alec-ii" | "alec-iii" | "only-emotional" | "only-cognitive" | "no-learning" | "lec" | "scripted" | "scripted-search";
+            preset?: "random" | "ebii" | "eb" | "ebii-no-state" | "ebii-no-state-change" | "ebii-no-prediction" | "ebii-no-energy" | "ebii-no-welfare" | "ebii-no-activity" | "ebii-switch-no-state-change" | "ebii-switch-no-prediction" | "ebii-switch-no-energy-prediction" | "ebii-switch-no-activity-prediction" | "alec-i" | "alec-i-two-criteria" | "alec-ii" | "alec-iii" | "only-emotional" | "only-cognitive" | "no-learning" | "lec" | "scripted" | "scripted-search";
             /** @description A full controller spec (omitted fields take their defaults); give this or `preset`. */
             controller?: components["schemas"]["ControllerSpec"] | null;
             /**
              * World
              * @description A WorldSpec object or a world preset name (`GET /api/presets` lists them); default: the
-             *     calibrated reproduction world, 'gadanho2003v2'.
+             *     calibrated reproduction world, 'gadanho2003v3'.
              */
             world?: components["schemas"]["WorldSpec"] | string | null;
             /**
@@ -3830,6 +3859,7 @@ export interface components {
              *       "contact_margin_mm": 2,
              *       "frontal_octant_rad": 0.7853981633974483,
              *       "collision_slop_mm": 0.1,
+             *       "side_push_mm": 0,
              *       "renew_each_period": false
              *     }
              */
@@ -5461,7 +5491,7 @@ export const cognitiveSpecSuccess_windowValues: ReadonlyArray<FlattenedDeepRequi
 export const comparisonVerdictValues: ReadonlyArray<FlattenedDeepRequired<components>["schemas"]["Comparison"]["verdict"]> = ["different", "same", "inconclusive", "too few trials"];
 export const controllerSpecSelectorValues: ReadonlyArray<FlattenedDeepRequired<components>["schemas"]["ControllerSpec"]["selector"]> = ["boltzmann", "random", "scripted"];
 export const curvesPublicStatusValues: ReadonlyArray<FlattenedDeepRequired<components>["schemas"]["CurvesPublic"]["status"]> = ["queued", "running", "completed", "failed", "cancelled"];
-export const experimentCreatePresetValues: ReadonlyArray<FlattenedDeepRequired<components>["schemas"]["ExperimentCreate"]["preset"]> = ["random", "ebii", "eb", "ebii-no-state", "ebii-no-state-change", "ebii-no-prediction", "ebii-no-energy", "ebii-no-welfare", "ebii-no-activity", "ebii-switch-no-state-change", "ebii-switch-no-prediction", "ebii-switch-no-energy-prediction", "ebii-switch-no-activity-prediction", "alec-i", "alec-ii", "alec-iii", "only-emotional", "only-cognitive", "no-learning", "lec", "scripted", "scripted-search"];
+export const experimentCreatePresetValues: ReadonlyArray<FlattenedDeepRequired<components>["schemas"]["ExperimentCreate"]["preset"]> = ["random", "ebii", "eb", "ebii-no-state", "ebii-no-state-change", "ebii-no-prediction", "ebii-no-energy", "ebii-no-welfare", "ebii-no-activity", "ebii-switch-no-state-change", "ebii-switch-no-prediction", "ebii-switch-no-energy-prediction", "ebii-switch-no-activity-prediction", "alec-i", "alec-i-two-criteria", "alec-ii", "alec-iii", "only-emotional", "only-cognitive", "no-learning", "lec", "scripted", "scripted-search"];
 export const experimentPublicStatusValues: ReadonlyArray<FlattenedDeepRequired<components>["schemas"]["ExperimentPublic"]["status"]> = ["queued", "running", "completed", "failed", "cancelled"];
 export const goalSpecModelValues: ReadonlyArray<FlattenedDeepRequired<components>["schemas"]["GoalSpec"]["model"]> = ["homeostatic", "eb"];
 export const goalSpecVariablesValues: ReadonlyArray<FlattenedDeepRequired<components>["schemas"]["GoalSpec"]["variables"]> = ["energy", "welfare", "activity"];
@@ -5473,7 +5503,7 @@ export const scriptSpecSeekValues: ReadonlyArray<FlattenedDeepRequired<component
 export const scriptSpecSearchValues: ReadonlyArray<FlattenedDeepRequired<components>["schemas"]["ScriptSpec"]["search"]> = ["avoid_obstacles", "seek_light", "wall_following"];
 export const scriptSpecOtherwiseValues: ReadonlyArray<FlattenedDeepRequired<components>["schemas"]["ScriptSpec"]["otherwise"]> = ["avoid_obstacles", "seek_light", "wall_following"];
 export const searchPublicDirectionValues: ReadonlyArray<FlattenedDeepRequired<components>["schemas"]["SearchPublic"]["direction"]> = ["maximize", "minimize"];
-export const studyCreatePresetValues: ReadonlyArray<FlattenedDeepRequired<components>["schemas"]["StudyCreate"]["preset"]> = ["random", "ebii", "eb", "ebii-no-state", "ebii-no-state-change", "ebii-no-prediction", "ebii-no-energy", "ebii-no-welfare", "ebii-no-activity", "ebii-switch-no-state-change", "ebii-switch-no-prediction", "ebii-switch-no-energy-prediction", "ebii-switch-no-activity-prediction", "alec-i", "alec-ii", "alec-iii", "only-emotional", "only-cognitive", "no-learning", "lec", "scripted", "scripted-search"];
+export const studyCreatePresetValues: ReadonlyArray<FlattenedDeepRequired<components>["schemas"]["StudyCreate"]["preset"]> = ["random", "ebii", "eb", "ebii-no-state", "ebii-no-state-change", "ebii-no-prediction", "ebii-no-energy", "ebii-no-welfare", "ebii-no-activity", "ebii-switch-no-state-change", "ebii-switch-no-prediction", "ebii-switch-no-energy-prediction", "ebii-switch-no-activity-prediction", "alec-i", "alec-i-two-criteria", "alec-ii", "alec-iii", "only-emotional", "only-cognitive", "no-learning", "lec", "scripted", "scripted-search"];
 export const studyCreateModeValues: ReadonlyArray<FlattenedDeepRequired<components>["schemas"]["StudyCreate"]["mode"]> = ["grid", "zip"];
 export const studyPublicStatusValues: ReadonlyArray<FlattenedDeepRequired<components>["schemas"]["StudyPublic"]["status"]> = ["queued", "running", "completed", "failed", "cancelled"];
 export const studyPublicModeValues: ReadonlyArray<FlattenedDeepRequired<components>["schemas"]["StudyPublic"]["mode"]> = ["grid", "zip"];
