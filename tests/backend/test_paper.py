@@ -43,7 +43,7 @@ def test_paper_page_is_alec_reports_content(paused_api: Api, imported: dict[str,
     assert r.status_code == 200, r.text
     page = r.json()
     # Nothing is imported in the current reproduction world, so the default shows the first one.
-    assert REPRODUCTION_WORLD == "gadanho2003v3" == PAPER_WORLDS[0]
+    assert REPRODUCTION_WORLD == "gadanho2003v2" == PAPER_WORLDS[0]
     assert paper_presets() == (*paper_controllers(), "alec-i-two-criteria")
     assert page["world"] == "gadanho2003" and page["chosen"] == "default"
     assert [e["preset"] for e in page["experiments"]] == list(SUBSET)

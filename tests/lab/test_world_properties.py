@@ -1,8 +1,9 @@
 """Slow tests of the properties the reproduction world was calibrated to have (issue 20,
-docs/calibration.md §6–§7), on short deterministic runs in `gadanho2003v2` with the default
-controllers: a good policy can live, Random starves, one source is not enough, frozen nets beat
-chance. Each asserts its inequality on the 95 % CI bound or with a test, not only on the mean, so
-a change to the world or the behaviours that erodes a property fails here.
+docs/calibration.md §6–§7, §9), on short deterministic runs in `gadanho2003v2` and
+`gadanho2003v3` with the default controllers: a good policy can live, Random starves, one
+source is not enough, frozen nets beat chance. Each asserts its inequality on the 95 % CI bound
+or with a test, not only on the mean, so a change to the world or the behaviours that erodes a
+property fails here.
 
 The thresholds are those of the issue, on short runs (8 trials × 120,000 steps, last sixth);
 docs/calibration.md §7 gives the 20 × 300,000 numbers on two seed sets."""
@@ -24,9 +25,13 @@ from sim.spec import DEFAULT_WORLD, WorldSpec, world_preset
 TRIALS, STEPS = 8, 120_000
 
 
-def one_source_world() -> WorldSpec:
-    w = world_preset(DEFAULT_WORLD)
-    return w.model_copy(update={"sources": w.sources[:1], "name": f"{DEFAULT_WORLD}-one-source"})
+WORLDS = (DEFAULT_WORLD, "gadanho2003v3")
+"""The reproduction world and the third calibration's (docs/calibration.md §9)."""
+
+
+def one_source_world(name: str) -> WorldSpec:
+    w = world_preset(name)
+    return w.model_copy(update={"sources": w.sources[:1], "name": f"{name}-one-source"})
 
 
 def spec(controller: str, world: WorldSpec) -> ExperimentSpec:
@@ -41,10 +46,14 @@ def spec(controller: str, world: WorldSpec) -> ExperimentSpec:
 
 
 SPECS = {
-    ("scripted", False): spec("scripted", world_preset(DEFAULT_WORLD)),
-    ("random", False): spec("random", world_preset(DEFAULT_WORLD)),
-    ("scripted", True): spec("scripted", one_source_world()),
-    ("no-learning", False): spec("no-learning", world_preset(DEFAULT_WORLD)),
+    key: value
+    for name in WORLDS
+    for key, value in {
+        ("scripted", False, name): spec("scripted", world_preset(name)),
+        ("random", False, name): spec("random", world_preset(name)),
+        ("scripted", True, name): spec("scripted", one_source_world(name)),
+        ("no-learning", False, name): spec("no-learning", world_preset(name)),
+    }.items()
 }
 
 pytestmark = [pytest.mark.slow, pytest.mark.background(*SPECS.values())]
@@ -53,10 +62,10 @@ Runs = Callable[[ExperimentSpec], Any]
 
 
 def last_sixth(
-    runs: Runs, controller: str, one_source: bool = False
+    runs: Runs, controller: str, world: str, one_source: bool = False
 ) -> dict[str, tuple[float, float]]:
     """(mean, 95 % CI half-width) over trials of each indicator's last sixth."""
-    logs, _, _ = runs(SPECS[controller, one_source])
+    logs, _, _ = runs(SPECS[controller, one_source, world])
     out = {}
     for k in ("energy", "collisions", "distance"):
         s = summary(np.array([[p[k] for p in t.periods] for t in logs]), 1)
@@ -64,50 +73,56 @@ def last_sixth(
     return out
 
 
-def test_a_good_policy_can_live(background_run: Runs) -> None:
+@pytest.mark.parametrize("world", WORLDS)
+def test_a_good_policy_can_live(background_run: Runs, world: str) -> None:
     """Property 1 is on the mean (20 × 300,000: 0.737 ± 0.078 and 0.721 ± 0.083 on two seed
-    sets, docs/calibration.md §7); this short run measured 0.731 ± 0.051, so its CI's lower
-    bound is held to 0.65."""
-    mean, ci = last_sixth(background_run, "scripted")["energy"]
+    sets in gadanho2003v2, docs/calibration.md §7; 0.810 ± 0.011 and 0.821 ± 0.008 in
+    gadanho2003v3, §9); the short run's CI lower bound is held to 0.65."""
+    mean, ci = last_sixth(background_run, "scripted", world)["energy"]
     assert mean >= 0.70, (mean, ci)
     assert mean - ci >= 0.65, (mean, ci)
 
 
-def test_random_starves_collides_little_and_travels_little(background_run: Runs) -> None:
-    """Table 3's Random: 0.02 ± 0.01 energy, 3.74 % collisions, distance 0.83. Measured here
-    0.028 ± 0.010, 7.1–7.3 %, 1.07 over 20 × 300,000 steps (docs/calibration.md §7): collisions
-    under the issue's 7.5 % bound on the mean, which a short run's CI bound cannot show, hence
-    9 % here."""
-    r = last_sixth(background_run, "random")
+@pytest.mark.parametrize("world", WORLDS)
+def test_random_starves_collides_little_and_travels_little(
+    background_run: Runs, world: str
+) -> None:
+    """Table 3's Random: 0.02 ± 0.01 energy, 3.74 % collisions, distance 0.83. Measured 0.028 ±
+    0.010, 7.1–7.3 %, 1.07 over 20 × 300,000 steps in gadanho2003v2 (docs/calibration.md §7),
+    0.013–0.020, 4.5–4.6 %, 1.07 in gadanho2003v3 (§9): collisions under the issue's 7.5 %
+    bound on the mean, which a short run's CI bound cannot show in v2, hence 9 % here."""
+    r = last_sixth(background_run, "random", world)
     assert r["energy"][0] + r["energy"][1] <= 0.05, r["energy"]
     assert r["collisions"][0] + r["collisions"][1] <= 9.0, r["collisions"]
     assert r["distance"][0] + r["distance"][1] <= 1.25, r["distance"]
 
 
-def test_one_source_is_not_enough(background_run: Runs) -> None:
+@pytest.mark.parametrize("world", WORLDS)
+def test_one_source_is_not_enough(background_run: Runs, world: str) -> None:
     """[PAPER §5.1] 'the robot cannot be successful by relying on a single energy source':
     the scripted policy with source A alone holds 0.196 ± 0.080 against 0.737 ± 0.078 with both
-    (20 × 300,000 steps).
+    (20 × 300,000 steps, gadanho2003v2; 0.398 ± 0.083 against 0.810 ± 0.011 in gadanho2003v3).
     (A full battery lasts 6,667 steps at full speed, 20,000 standing still; a source recovers
     in 8,000.)"""
     two, one = (
-        last_sixth(background_run, "scripted")["energy"],
-        last_sixth(background_run, "scripted", one_source=True)["energy"],
+        last_sixth(background_run, "scripted", world)["energy"],
+        last_sixth(background_run, "scripted", world, one_source=True)["energy"],
     )
     assert one[0] + one[1] < two[0] - two[1], (one, two)
     assert one[0] < 0.45, one
 
 
-def test_doing_nothing_clever_is_better_than_chance(background_run: Runs) -> None:
+@pytest.mark.parametrize("world", WORLDS)
+def test_doing_nothing_clever_is_better_than_chance(background_run: Runs, world: str) -> None:
     """Property 4 (paper Table 5: no-learning 0.25, twelve times its Random): frozen initial
     networks choosing at the emotion system's triggers hold at least twice Random's energy,
     Welch p < 0.01; and stay far from the scripted policy."""
 
     def energies(controller: str) -> np.ndarray:
-        logs, _, _ = background_run(SPECS[controller, False])
+        logs, _, _ = background_run(SPECS[controller, False, world])
         return np.array([t.periods[-1]["energy"] for t in logs])
 
     frozen, chance = energies("no-learning"), energies("random")
     assert frozen.mean() >= 2 * chance.mean(), (frozen.mean(), chance.mean())
     assert stats.ttest_ind(frozen, chance, equal_var=False).pvalue < 0.01
-    assert frozen.mean() < last_sixth(background_run, "scripted")["energy"][0] - 0.2
+    assert frozen.mean() < last_sixth(background_run, "scripted", world)["energy"][0] - 0.2

@@ -1594,7 +1594,7 @@ export interface components {
          *       "seed": 0,
          *       "steps": 100000,
          *       "trials": 4,
-         *       "world": "gadanho2003v3"
+         *       "world": "gadanho2003v2"
          *     }
          * @example {
          *       "controller": {
@@ -1627,7 +1627,7 @@ export interface components {
             /**
              * World
              * @description A WorldSpec object or a world preset name (`GET /api/presets` lists them); default: the
-             *     calibrated reproduction world, 'gadanho2003v3'.
+             *     calibrated reproduction world, 'gadanho2003v2'.
              */
             world?: components["schemas"]["WorldSpec"] | string | null;
             /**
@@ -3421,7 +3421,7 @@ export interface components {
             /**
              * World
              * @description A WorldSpec object or a world preset name (`GET /api/presets` lists them); default: the
-             *     calibrated reproduction world, 'gadanho2003v3'.
+             *     calibrated reproduction world, 'gadanho2003v2'.
              */
             world?: components["schemas"]["WorldSpec"] | string | null;
             /**
