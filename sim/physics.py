@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import numpy as np
 import pymunk
+from pymunk._chipmunk import lib as _cp
 
 from sim.spec import WorldSpec
 
@@ -88,28 +89,38 @@ class ContactSolver:
         """Advance trial i by one simulator step toward target (vx, vy, ω), with contacts.
 
         Michel's frame has Y down, so his heading α is minus pymunk's body angle. `dirty[i]`
-        says the space may hold cached arbiters from trial i's previous contact step."""
+        says the space may hold cached arbiters from trial i's previous contact step.
+
+        The body and space are driven through Chipmunk's C functions (`pymunk._chipmunk.lib`)
+        rather than pymunk's properties and `Space.step`: the same calls with the same values
+        (the properties only forward to them, and `Space.step` adds bookkeeping for callbacks
+        and deferred adds that this space never has), without the Python overhead that made
+        contacts a fifth of a batched step (issue 16)."""
         space, body, shape = self.spaces[i], self.bodies[i], self.shapes[i]
         if dirty[i]:
             space.remove(shape)  # drop cached arbiters: contacts start fresh every step
             space.add(shape)
-        body.position = (float(x[i]), float(y[i]))
-        body.angle = -float(a[i])
-        body.velocity = (0.0, 0.0)
-        body.angular_velocity = 0.0
+        cp_space, cp_body = space._space, body._body
         m, inertia, h = self.mass, self.moment, self.h
+        _cp.cpBodySetPosition(cp_body, (float(x[i]), float(y[i])))
+        _cp.cpBodySetAngle(cp_body, -float(a[i]))
+        _cp.cpBodySetVelocity(cp_body, (0.0, 0.0))
+        _cp.cpBodySetAngularVelocity(cp_body, 0.0)
         vx_t, vy_t, w_t = float(target[i, 0]), float(target[i, 1]), -float(target[i, 2])
         # Substep 0 starts at rest: its force takes the velocity to the target. The last
         # substep only moves; its velocity update is discarded (the next step starts at rest).
-        body.force = (m * vx_t / h, m * vy_t / h)
-        body.torque = inertia * w_t / h
-        space.step(h)
+        _cp.cpBodySetForce(cp_body, (m * vx_t / h, m * vy_t / h))
+        _cp.cpBodySetTorque(cp_body, inertia * w_t / h)
+        _cp.cpSpaceStep(cp_space, h)
         for _ in range(self.substeps - 1):
-            vx, vy = body.velocity
-            body.force = (m * (vx_t - vx) / h, m * (vy_t - vy) / h)
-            body.torque = inertia * (w_t - body.angular_velocity) / h
-            space.step(h)
-        space.step(h)
-        x[i], y[i] = body.position
-        a[i] = -body.angle
+            v = _cp.cpBodyGetVelocity(cp_body)
+            _cp.cpBodySetForce(cp_body, (m * (vx_t - v.x) / h, m * (vy_t - v.y) / h))
+            _cp.cpBodySetTorque(
+                cp_body, inertia * (w_t - _cp.cpBodyGetAngularVelocity(cp_body)) / h
+            )
+            _cp.cpSpaceStep(cp_space, h)
+        _cp.cpSpaceStep(cp_space, h)
+        pos = _cp.cpBodyGetPosition(cp_body)
+        x[i], y[i] = pos.x, pos.y
+        a[i] = -_cp.cpBodyGetAngle(cp_body)
         dirty[i] = True  # until the after-move pass finds the body clear of every wall
