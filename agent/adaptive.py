@@ -27,6 +27,7 @@ import numpy.typing as npt
 import torch
 from torch import Tensor, nn
 
+from agent import q_kernels as qk
 from agent.spec import QNetSpec
 
 FloatArray = npt.NDArray[np.float64]
@@ -83,7 +84,12 @@ class QBank:
     """
 
     def __init__(
-        self, spec: QNetSpec, seeds: Sequence[int], n_inputs: int = 6, n_behaviours: int = 3
+        self,
+        spec: QNetSpec,
+        seeds: Sequence[int],
+        n_inputs: int = 6,
+        n_behaviours: int = 3,
+        compiled: bool | None = None,
     ) -> None:
         self.spec = spec
         self.n_trials = len(seeds)
@@ -97,6 +103,16 @@ class QBank:
         self.packed[:, :, spec.hidden, n_inputs] = math.inf  # the bias unit saturates at 1
         for i, seed in enumerate(seeds):
             self.set_state(i, initial_parameters(spec, seed, n_inputs, n_behaviours))
+        self._nets = self.packed.numpy()  # shares memory with `packed`
+        self.compiled = (
+            compiled_path_ok(spec, n_inputs, n_behaviours) if compiled is None else compiled
+        )
+        """Use `agent.q_kernels` (by default where checked bit-identical to the torch path)."""
+        if self.compiled:
+            size = 2 * max(self.n_trials, 1) * n_behaviours * (spec.hidden + 1)
+            self._act = np.empty(size)
+            self._act_t = torch.from_numpy(self._act)
+            self._scratch = np.empty(max(n_inputs, spec.hidden) + 1)
 
     # --- parameter views -------------------------------------------------------------------
 
@@ -164,6 +180,8 @@ class QBank:
 
     def q_values(self, idx: IntArray, x: FloatArray) -> FloatArray:
         """(k, B) Q-values of trials idx (k,) at states x (k, n_inputs)."""
+        if self.compiled:
+            return self._q_values_compiled(np.asarray(idx, dtype=np.int64), x)
         idx_t = torch.from_numpy(np.asarray(idx, dtype=np.int64))
         q, _ = self._forward(self.packed.index_select(0, idx_t), self._augment(x))
         return q[0].numpy()
@@ -182,6 +200,19 @@ class QBank:
         one SGD step of size η on ½(y − Q_{a_prev}(x_prev))² for net a_prev only. With
         `spec.learning` False the step is skipped and td, q_prev, q_now are still reported.
         """
+        if self.compiled:
+            return self._trigger_compiled(idx, x_prev, a_prev, reward, x_now)
+        return self.trigger_torch(idx, x_prev, a_prev, reward, x_now)
+
+    def trigger_torch(
+        self,
+        idx: IntArray,
+        x_prev: FloatArray,
+        a_prev: IntArray,
+        reward: FloatArray,
+        x_now: FloatArray,
+    ) -> TriggerResult:
+        """`trigger` in torch ops: the definition the compiled path is checked against."""
         spec = self.spec
         idx = np.asarray(idx, dtype=np.int64)
         a_prev = np.asarray(a_prev, dtype=np.int64)
@@ -220,6 +251,104 @@ class QBank:
         self.packed.index_copy_(0, idx_t, nets)
         q_now, _ = self._forward(nets, x[1:])
         return TriggerResult(td, q_prev, q_now[0].numpy())
+
+    # --- the compiled path (agent.q_kernels) ------------------------------------------------
+
+    def _activate(self, xs: FloatArray, idx: IntArray) -> FloatArray:
+        """The hidden activations' buffer (m, k, B, H + 1) of trials idx at inputs xs: the first
+        layer compiled, exp/tanh by torch in place on a tensor shaped as the torch path's."""
+        m, k = xs.shape[0], idx.shape[0]
+        size = m * k * self.n_behaviours * (self.hidden + 1)
+        act = self._act[:size].reshape(m, k, self.n_behaviours, self.hidden + 1)
+        qk.pre_activation(self._nets, idx, xs, self._sigmoid, act, self._scratch)
+        view = self._act_t[:size]
+        if self._sigmoid:
+            view.exp_()
+        else:
+            view.tanh_()
+        return act
+
+    def _q_values_compiled(self, idx: IntArray, x: FloatArray) -> FloatArray:
+        q = np.empty((idx.shape[0], self.n_behaviours))
+        act = self._activate(np.asarray(x, dtype=np.float64)[None], idx)
+        qk.q_out(self._nets, idx, act, 0, self._sigmoid, q, self._scratch)
+        return q
+
+    def _trigger_compiled(
+        self,
+        idx: IntArray,
+        x_prev: FloatArray,
+        a_prev: IntArray,
+        reward: FloatArray,
+        x_now: FloatArray,
+    ) -> TriggerResult:
+        spec = self.spec
+        idx = np.asarray(idx, dtype=np.int64)
+        k = idx.shape[0]
+        xs = np.empty((2, k, self.n_inputs))
+        xs[0], xs[1] = x_prev, x_now
+        q = np.empty((2, k, self.n_behaviours))
+        td, q_prev = np.empty(k), np.empty(k)
+        act = self._activate(xs, idx)
+        qk.td_update(
+            self._nets,
+            idx,
+            xs[0],
+            np.asarray(a_prev, dtype=np.int64),
+            np.asarray(reward, dtype=np.float64),
+            act,
+            spec.gamma,
+            spec.learning_rate,
+            self._sigmoid,
+            spec.learning,
+            q,
+            td,
+            q_prev,
+            self._scratch,
+        )
+        if not spec.learning:
+            return TriggerResult(td, q_prev, q[1])
+        act = self._activate(xs[1:], idx)
+        qk.q_out(self._nets, idx, act, 0, self._sigmoid, q[0], self._scratch)
+        return TriggerResult(td, q_prev, q[0])
+
+
+_CHECKED: dict[tuple[object, ...], bool] = {}
+
+
+def compiled_path_ok(spec: QNetSpec, n_inputs: int = 6, n_behaviours: int = 3) -> bool:
+    """May `QBank` use `agent.q_kernels`? Only where its summation order is known to be ATen's
+    (the AVX2 kernels, rows shorter than 16) and a run of both paths on random nets, inputs and
+    batch sizes agrees bit for bit; checked once per process and net shape."""
+    key = (spec.hidden, spec.activation, spec.learning, n_inputs, n_behaviours)
+    if key not in _CHECKED:
+        _CHECKED[key] = (
+            torch.backends.cpu.get_cpu_capability() == "AVX2"
+            and max(n_inputs, spec.hidden) + 1 <= qk.MAX_ROW
+            and _paths_agree(spec, n_inputs, n_behaviours)
+        )
+    return _CHECKED[key]
+
+
+def _paths_agree(spec: QNetSpec, n_inputs: int, n_behaviours: int, rounds: int = 40) -> bool:
+    """Both paths of `QBank.trigger` and `q_values` on the same random trials, bit for bit."""
+    rng = np.random.default_rng(16)
+    n = 9
+    spec = spec.model_copy(update={"init_scale": 2.0})  # weights of every magnitude
+    ref, fast = (QBank(spec, range(n), n_inputs, n_behaviours, compiled=c) for c in (False, True))
+    for _ in range(rounds):
+        k = int(rng.integers(1, n + 1))
+        idx = rng.permutation(n)[:k].astype(np.int64)
+        x_prev, x_now = rng.random((k, n_inputs)), rng.random((k, n_inputs))
+        a_prev = rng.integers(0, n_behaviours, k).astype(np.int64)
+        reward = rng.uniform(-1.0, 1.0, k)
+        a = ref.trigger(idx, x_prev, a_prev, reward, x_now)
+        b = fast.trigger(idx, x_prev, a_prev, reward, x_now)
+        same = all(np.array_equal(getattr(a, f), getattr(b, f)) for f in ("td", "q_prev", "q_now"))
+        same = same and np.array_equal(ref.q_values(idx, x_now), fast.q_values(idx, x_now))
+        if not (same and torch.equal(ref.packed, fast.packed)):
+            return False
+    return True
 
 
 # --- Boltzmann–Gibbs selection -----------------------------------------------------------------

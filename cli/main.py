@@ -67,7 +67,7 @@ def bench(
     json_out: Annotated[bool, typer.Option("--json", help="Print as JSON.")] = False,
     seconds: Annotated[float, typer.Option(help="Time budget per measurement.")] = 6.0,
 ) -> None:
-    """Trial-steps per second on one core: batched at N = 1 and N = 100, and the naive reference."""
+    """Trial-steps per second on one core: batched at N = 1, 100 and 1,000, and naive."""
     from agent.presets import get_preset
     from lab.bench import run_bench
 
@@ -80,15 +80,20 @@ def bench(
         sys.stdout.write(json.dumps({"results": results}) + "\n")
         return
     table = Table(title=f"alec bench --controller {controller}")
-    for col in ("mode", "trials", "trial-steps/s", "× naive"):
+    for col in ("mode", "trials", "trial-steps/s", "× naive", "× batched N=1", "peak RSS MB"):
         table.add_column(col, justify="right")
     naive = next(r["trial_steps_per_s"] for r in results if r["mode"] == "naive")
+    one = next(
+        r["trial_steps_per_s"] for r in results if r["mode"] == "batched" and r["trials"] == 1
+    )
     for r in results:
         table.add_row(
             r["mode"],
             str(r["trials"]),
             f"{r['trial_steps_per_s']:,.0f}",
             f"{r['trial_steps_per_s'] / naive:.1f}",
+            f"{r['trial_steps_per_s'] / one:.1f}" if r["mode"] == "batched" else "",
+            f"{r['peak_rss_mb']:,.0f}",
         )
     out.print(table)
 

@@ -1,7 +1,9 @@
 """`alec bench`: trial-steps per second on one core, batched versus the naive reference.
 
 All modes run in one process, one after the other, so the ratio is robust to a noisy machine:
-batched at N = 1 and N = 100 (`lab.runner.Batch`, the production path) and the naive reference —
+batched at N = 1, N = 100 and N = 1,000 (`lab.runner.Batch`, the production path; each row also
+reports the process's peak RSS so far, so the N = 1,000 row bounds that batch's memory) and the
+naive reference —
 one trial at a time in plain Python (`sim/naive.py`: a pymunk Space stepped every step, one
 `segment_query_first` per ray) with the scalar goal system, a per-trial `torch.nn.Module` per
 behaviour with autograd at each trigger, and the scalar rule system.
@@ -45,14 +47,15 @@ def _timed(step: Any, budget_s: float, chunk: int) -> tuple[int, float]:
 def bench_batched(ctrl: ControllerSpec, trials: int, budget_s: float) -> float:
     exp = ExperimentSpec(controller=ctrl, trials=trials, steps=10_000_000, period=10_000_000)
     batch = Batch(exp, range(trials))
-    batch.run_steps(0, WARMUP_STEPS)
-    t = [WARMUP_STEPS]
+    warmup = WARMUP_STEPS if trials <= 100 else WARMUP_STEPS // 6  # kernels are loaded by now
+    batch.run_steps(0, warmup)
+    t = [warmup]
 
     def step(n: int) -> None:
         batch.run_steps(t[0], n)
         t[0] += n
 
-    steps, secs = _timed(step, budget_s, 500)
+    steps, secs = _timed(step, budget_s, 500 if trials <= 100 else 50)
     return steps * trials / secs
 
 
@@ -154,6 +157,7 @@ def run_bench(controller: str, budget_s: float = 6.0) -> list[dict[str, Any]]:
     for mode, trials, fn in (
         ("batched", 1, lambda: bench_batched(ctrl, 1, budget_s / 2)),
         ("batched", 100, lambda: bench_batched(ctrl, 100, budget_s)),
+        ("batched", 1000, lambda: bench_batched(ctrl, 1000, budget_s)),
         ("naive", 1, lambda: bench_naive(ctrl, budget_s)),
     ):
         sps = fn()

@@ -79,48 +79,49 @@ class ContactSolver:
 
     def step(
         self,
-        i: int,
+        idx: np.ndarray,
         x: np.ndarray,
         y: np.ndarray,
         a: np.ndarray,
         target: np.ndarray,
         dirty: np.ndarray,
     ) -> None:
-        """Advance trial i by one simulator step toward target (vx, vy, ω), with contacts.
+        """Advance trials idx by one simulator step toward target (vx, vy, ω), with contacts.
 
         Michel's frame has Y down, so his heading α is minus pymunk's body angle. `dirty[i]`
         says the space may hold cached arbiters from trial i's previous contact step.
 
-        The body and space are driven through Chipmunk's C functions (`pymunk._chipmunk.lib`)
-        rather than pymunk's properties and `Space.step`: the same calls with the same values
-        (the properties only forward to them, and `Space.step` adds bookkeeping for callbacks
-        and deferred adds that this space never has), without the Python overhead that made
-        contacts a fifth of a batched step (issue 16)."""
-        space, body, shape = self.spaces[i], self.bodies[i], self.shapes[i]
-        if dirty[i]:
-            space.remove(shape)  # drop cached arbiters: contacts start fresh every step
-            space.add(shape)
-        cp_space, cp_body = space._space, body._body
-        m, inertia, h = self.mass, self.moment, self.h
-        _cp.cpBodySetPosition(cp_body, (float(x[i]), float(y[i])))
-        _cp.cpBodySetAngle(cp_body, -float(a[i]))
-        _cp.cpBodySetVelocity(cp_body, (0.0, 0.0))
-        _cp.cpBodySetAngularVelocity(cp_body, 0.0)
-        vx_t, vy_t, w_t = float(target[i, 0]), float(target[i, 1]), -float(target[i, 2])
-        # Substep 0 starts at rest: its force takes the velocity to the target. The last
-        # substep only moves; its velocity update is discarded (the next step starts at rest).
-        _cp.cpBodySetForce(cp_body, (m * vx_t / h, m * vy_t / h))
-        _cp.cpBodySetTorque(cp_body, inertia * w_t / h)
-        _cp.cpSpaceStep(cp_space, h)
-        for _ in range(self.substeps - 1):
-            v = _cp.cpBodyGetVelocity(cp_body)
-            _cp.cpBodySetForce(cp_body, (m * (vx_t - v.x) / h, m * (vy_t - v.y) / h))
-            _cp.cpBodySetTorque(
-                cp_body, inertia * (w_t - _cp.cpBodyGetAngularVelocity(cp_body)) / h
-            )
-            _cp.cpSpaceStep(cp_space, h)
-        _cp.cpSpaceStep(cp_space, h)
-        pos = _cp.cpBodyGetPosition(cp_body)
-        x[i], y[i] = pos.x, pos.y
-        a[i] = -_cp.cpBodyGetAngle(cp_body)
-        dirty[i] = True  # until the after-move pass finds the body clear of every wall
+        The shapes, bodies and spaces are driven through Chipmunk's C functions
+        (`pymunk._chipmunk.lib`) rather than pymunk's properties, `Space.add`/`remove` and
+        `Space.step`: the same C calls with the same values (the properties only forward to
+        them; the Python methods add bookkeeping for callbacks, deferred adds and the `shapes`
+        listing that these spaces never use), without the Python overhead that made contacts a
+        fifth of a batched step (issue 16)."""
+        m, inertia, h, cp = self.mass, self.moment, self.h, _cp
+        for i in idx.tolist():
+            cp_space, cp_body = self.spaces[i]._space, self.bodies[i]._body
+            if dirty[i]:  # drop cached arbiters: contacts start fresh every step
+                cp_shape = self.shapes[i]._shape
+                cp.cpSpaceRemoveShape(cp_space, cp_shape)
+                cp.cpSpaceAddShape(cp_space, cp_shape)
+            cp.cpBodySetPosition(cp_body, (float(x[i]), float(y[i])))
+            cp.cpBodySetAngle(cp_body, -float(a[i]))
+            cp.cpBodySetVelocity(cp_body, (0.0, 0.0))
+            cp.cpBodySetAngularVelocity(cp_body, 0.0)
+            vx_t, vy_t, w_t = float(target[i, 0]), float(target[i, 1]), -float(target[i, 2])
+            # Substep 0 starts at rest: its force takes the velocity to the target. The last
+            # substep only moves; its velocity update is discarded (the next step starts at rest).
+            cp.cpBodySetForce(cp_body, (m * vx_t / h, m * vy_t / h))
+            cp.cpBodySetTorque(cp_body, inertia * w_t / h)
+            cp.cpSpaceStep(cp_space, h)
+            for _ in range(self.substeps - 1):
+                v = cp.cpBodyGetVelocity(cp_body)
+                cp.cpBodySetForce(cp_body, (m * (vx_t - v.x) / h, m * (vy_t - v.y) / h))
+                w = cp.cpBodyGetAngularVelocity(cp_body)
+                cp.cpBodySetTorque(cp_body, inertia * (w_t - w) / h)
+                cp.cpSpaceStep(cp_space, h)
+            cp.cpSpaceStep(cp_space, h)
+            pos = cp.cpBodyGetPosition(cp_body)
+            x[i], y[i] = pos.x, pos.y
+            a[i] = -cp.cpBodyGetAngle(cp_body)
+            dirty[i] = True  # until the after-move pass finds the body clear of every wall

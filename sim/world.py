@@ -146,9 +146,9 @@ class BatchWorld:
             self.contact,
         )
         if self.contact.any():
-            for i in np.flatnonzero(self.contact):
-                self.contacts.step(int(i), self.x, self.y, self.a, self.target, self.dirty)
-            self.contact_steps += int(self.contact.sum())
+            idx = np.flatnonzero(self.contact)
+            self.contacts.step(idx, self.x, self.y, self.a, self.target, self.dirty)
+            self.contact_steps += len(idx)
         kn.after_move_kernel(
             self.x,
             self.y,

@@ -13,7 +13,14 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy import stats
 
-from agent.adaptive import PARAM_NAMES, NaiveQAgent, QBank, TriggerResult, initial_parameters
+from agent.adaptive import (
+    PARAM_NAMES,
+    NaiveQAgent,
+    QBank,
+    TriggerResult,
+    compiled_path_ok,
+    initial_parameters,
+)
 from agent.selection import boltzmann_pick, boltzmann_select
 from agent.spec import QNetSpec
 
@@ -204,6 +211,36 @@ def test_batch_invariance_over_every_size_and_position(spec: QNetSpec) -> None:
                 )
                 assert_results_bits_equal(row, own.trigger(np.array([0]), *one))
                 assert_states_bits_equal(crowd.get_state(i), own.get_state(0))
+
+
+@pytest.mark.parametrize("learning", [True, False], ids=["learning", "frozen"])
+@pytest.mark.parametrize("spec", SPECS.values(), ids=SPECS.keys())
+def test_compiled_path_matches_torch_bitwise(spec: QNetSpec, learning: bool) -> None:
+    """`agent.q_kernels` against the torch ops that define `QBank` (issue 16): the same bits in
+    every result and every weight, step after step, for every batch size and order, with
+    weights large enough to reach both tails of the activation."""
+    if not compiled_path_ok(spec):
+        pytest.skip("the compiled path is off on this machine (not AVX2 torch kernels)")
+    spec = spec.model_copy(update={"init_scale": 1.5, "learning": learning})
+    n = 25
+    seeds = [3000 + i for i in range(n)]
+    ref, fast = QBank(spec, seeds, compiled=False), QBank(spec, seeds, compiled=True)
+    rng = np.random.default_rng(16)
+    for _ in range(300):
+        idx = rng.permutation(n)[: int(rng.integers(1, n + 1))]
+        trig = random_trigger(rng, idx)
+        assert_bits_equal(ref.q_values(idx, trig[4]), fast.q_values(idx, trig[4]))
+        assert_results_bits_equal(ref.trigger(*trig), fast.trigger(*trig))
+        assert_bits_equal(ref.packed.numpy(), fast.packed.numpy())
+
+
+def test_compiled_path_only_where_its_summation_order_is_known() -> None:
+    """Rows of 16 or more summed elements (here 20 hidden units + the bias unit) keep torch."""
+    assert not compiled_path_ok(QNetSpec(hidden=20))
+    bank = QBank(QNetSpec(hidden=20), [1, 2])
+    assert not bank.compiled
+    out = bank.trigger(*random_trigger(np.random.default_rng(0), np.array([1, 0])))
+    assert out.q_now.shape == (2, 3)
 
 
 # --- state, frozen learning, seeding ------------------------------------------------------------

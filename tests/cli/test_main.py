@@ -150,6 +150,7 @@ def test_bench_json_reports_batched_and_naive(controller: str) -> None:
     assert {(r["mode"], r["trials"]) for r in rows} == {
         ("batched", 1),
         ("batched", 100),
+        ("batched", 1000),
         ("naive", 1),
     }
     assert all(r["trial_steps_per_s"] > 0 for r in rows)
