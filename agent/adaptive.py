@@ -112,6 +112,7 @@ class QBank:
             size = 2 * max(self.n_trials, 1) * n_behaviours * (spec.hidden + 1)
             self._act = np.empty(size)
             self._act_t = torch.from_numpy(self._act)
+            self._act_views: dict[tuple[int, int], tuple[FloatArray, Tensor]] = {}
             self._scratch = np.empty(max(n_inputs, spec.hidden) + 1)
 
     # --- parameter views -------------------------------------------------------------------
@@ -257,11 +258,15 @@ class QBank:
     def _activate(self, xs: FloatArray, idx: IntArray) -> FloatArray:
         """The hidden activations' buffer (m, k, B, H + 1) of trials idx at inputs xs: the first
         layer compiled, exp/tanh by torch in place on a tensor shaped as the torch path's."""
-        m, k = xs.shape[0], idx.shape[0]
-        size = m * k * self.n_behaviours * (self.hidden + 1)
-        act = self._act[:size].reshape(m, k, self.n_behaviours, self.hidden + 1)
+        shape = (xs.shape[0], idx.shape[0])
+        views = self._act_views.get(shape)
+        if views is None:  # slicing a tensor costs microseconds: once per shape
+            size = shape[0] * shape[1] * self.n_behaviours * (self.hidden + 1)
+            act = self._act[:size].reshape(*shape, self.n_behaviours, self.hidden + 1)
+            views = act, self._act_t[:size]
+            self._act_views[shape] = views
+        act, view = views
         qk.pre_activation(self._nets, idx, xs, self._sigmoid, act, self._scratch)
-        view = self._act_t[:size]
         if self._sigmoid:
             view.exp_()
         else:

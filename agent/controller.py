@@ -225,7 +225,7 @@ class BatchController:
                 self.behaviour,
             )
         elif self.out.trigger.any():
-            self._decide(t, np.flatnonzero(self.out.trigger), obs)
+            self._decide(t, self.out.trigger.nonzero()[0], obs)
         # 3. act: the running behaviour maps sensors to wheel speeds
         behaviours_kernel(self.behaviour, obs.prox, obs.light, self.bq, self.cmd)
         return self.cmd
@@ -237,10 +237,11 @@ class BatchController:
             return
         x_now = np.empty((len(idx), N_INPUTS))
         _inputs(idx, self.gs.value, obs.light_intensity, obs.obstacle, obs.availability, x_now)
-        q_now, td = self._learn_q(idx, x_now, self._reward(t, idx))
+        prev = self.decided[idx]  # which of them have a previous decision to learn from
+        q_now, td = self._learn_q(idx, prev, x_now, self._reward(t, idx))
         bonus = np.zeros_like(q_now)
         if self.rules is not None:
-            self._learn_rules(t, idx, td)
+            self._learn_rules(t, idx, prev, td)
             self.rules.add_bonus(idx, x_now, bonus)
         u = np.empty(len(idx))
         _uniforms(self.rng, idx, u)
@@ -273,41 +274,42 @@ class BatchController:
         return reward
 
     def _learn_q(
-        self, idx: np.ndarray, x_now: np.ndarray, reward: np.ndarray
+        self, idx: np.ndarray, prev: np.ndarray, x_now: np.ndarray, reward: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray]:
         """Q-learning step for trials with a previous decision; Q(x_now) for all of idx."""
         assert self.qbank is not None
-        prev = self.decided[idx]
-        td = np.zeros(len(idx))
         if prev.all():
             res = self.qbank.trigger(idx, self.x_prev[idx], self.behaviour[idx], reward, x_now)
             return res.q_now, res.td
+        td = np.zeros(len(idx))
         q_now = self.qbank.q_values(idx, x_now)
         if prev.any():
-            p = np.flatnonzero(prev)
+            p = prev.nonzero()[0]
             ip = idx[p]
             res = self.qbank.trigger(ip, self.x_prev[ip], self.behaviour[ip], reward[p], x_now[p])
             q_now[p], td[p] = res.q_now, res.td
         return q_now, td
 
-    def _learn_rules(self, t: int, idx: np.ndarray, td: np.ndarray) -> None:
+    def _learn_rules(self, t: int, idx: np.ndarray, prev: np.ndarray, td: np.ndarray) -> None:
         """Rule extraction and refinement from the previous decision (spec §7.3)."""
         cog, rules = self.spec.cognitive, self.rules
         assert cog is not None
         assert rules is not None
         if not cog.learning:
             return
-        prev = self.decided[idx]
-        if not prev.any():
-            return
-        sel = np.flatnonzero(prev)
-        ip = idx[sel]
-        if cog.version == "I":  # Eq. 5: the TD error of the emotion system's Q-nets
-            success = td[sel] > cog.t_success
-        elif cog.success_window == "interval":
-            success = self.out.positive_since[ip].copy()
+        if prev.all():
+            ip, td_p = idx, td
+        elif prev.any():
+            sel = prev.nonzero()[0]
+            ip, td_p = idx[sel], td[sel]
         else:
-            success = self.out.positive[ip].copy()
+            return
+        if cog.version == "I":  # Eq. 5: the TD error of the emotion system's Q-nets
+            success = td_p > cog.t_success
+        elif cog.success_window == "interval":
+            success = self.out.positive_since[ip]
+        else:
+            success = self.out.positive[ip]
         rules.learn(ip, self.x_prev[ip], self.behaviour[ip], success, t)
 
     # --- checkpoints --------------------------------------------------------------------------

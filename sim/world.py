@@ -146,7 +146,7 @@ class BatchWorld:
             self.contact,
         )
         if self.contact.any():
-            idx = np.flatnonzero(self.contact)
+            idx = self.contact.nonzero()[0]
             self.contacts.step(idx, self.x, self.y, self.a, self.target, self.dirty)
             self.contact_steps += len(idx)
         kn.after_move_kernel(
