@@ -44,6 +44,8 @@ from sim.khepera import (
     P_RELEASE_WINDOW,
     P_RELEASES,
     P_WHEEL_BASE,
+    PROBE_DIST,
+    PROBE_MARGIN,
     PROBE_SX,
     PROBE_SY,
     PROBE_VALUE,
@@ -106,6 +108,7 @@ def proximity_value(
     hx: float,
     hy: float,
     probe: bool,
+    clear_here: float,
     bitmap: np.ndarray,
     origin: np.ndarray,
     params: np.ndarray,
@@ -115,13 +118,18 @@ def proximity_value(
     """Michel's IRSensorDistanceValue at a sensor pose: 3 rays × 5 probes, value table, noise.
 
     (hx, hy) is the sensor's heading vector (cos θ, −sin θ) in Michel's Y-down frame; with
-    `probe` False no probe can reach an obstacle, so the walk is skipped (the noise is drawn)."""
+    `probe` False no probe can reach an obstacle, so the walk is skipped (the noise is drawn).
+    `clear_here` is `clear` at the sensor's pixel (−1 outside the bitmap): probes nearer than it
+    (with `probe_clearance`'s margin) cannot be in an obstacle pixel and are not looked at."""
     pix = params[P_PIXEL_MM]
     inv_pix = 1.0 / pix
     rx, ry = -hy, hx  # the sensor's right-hand side
+    margin = PROBE_MARGIN * pix
     value = 0
     for ray in range(3 if probe else 0):
         for k in range(5):
+            if clear_here > PROBE_DIST[ray, k] * pix + margin:
+                continue  # free for sure, as a walk would find it
             fwd, lat = PROBE_SY[ray, k] * pix, PROBE_SX[ray, k] * pix
             if occupied(
                 bitmap, origin, inv_pix, sx + fwd * hx + lat * rx, sy + fwd * hy + lat * ry
@@ -207,8 +215,9 @@ def sense_kernel(
             ix = int(math.floor((px - origin[0]) * inv_pix))
             iy = int(math.floor((py - origin[1]) * inv_pix))
             inside = 0 <= iy < clear.shape[0] and 0 <= ix < clear.shape[1]
-            probe = not inside or clear[iy, ix] <= clearance
-            v = proximity_value(px, py, hx, hy, probe, bitmap, origin, params, rng, i)
+            here = clear[iy, ix] if inside else -1.0
+            probe = not inside or here <= clearance
+            v = proximity_value(px, py, hx, hy, probe, here, bitmap, origin, params, rng, i)
             prox[i, k] = v / 1023.0
             value = dark
             for j in range(L):

@@ -44,11 +44,23 @@ SENSOR_COS = np.cos(SENSOR_POSES[:, 2])
 SENSOR_SIN = np.sin(SENSOR_POSES[:, 2])
 
 
+PROBE_DIST = np.hypot(PROBE_SX, PROBE_SY)
+"""Each probe point's distance from its sensor, in pixels."""
+
+
 def probe_clearance(pixel_mm: float) -> float:
     """A sensor whose pixel centre is farther than this from every obstacle pixel centre sees
-    none: no probe point (≤ the longest probe offset away) can fall into an obstacle pixel."""
-    longest = float(np.hypot(PROBE_SX, PROBE_SY).max()) * pixel_mm
-    return longest + 2.0 * math.sqrt(2.0) * pixel_mm
+    none: no probe point (≤ the longest probe offset away) can fall into an obstacle pixel.
+
+    The same bound holds probe by probe (`PROBE_DIST`·pixel_mm + the margin), which lets the
+    sensor kernel skip the probes nearer than a sensor's clearance."""
+    longest = float(PROBE_DIST.max()) * pixel_mm
+    return longest + PROBE_MARGIN * pixel_mm
+
+
+PROBE_MARGIN = 2.0 * math.sqrt(2.0)
+"""Pixels of slack in `probe_clearance`: the sensor and the probe point may each lie up to half a
+pixel diagonal from their pixel centres (√2), doubled against rounding at pixel boundaries."""
 
 
 SENSOR_RADIUS = float(np.hypot(SENSOR_POSES[:, 0], SENSOR_POSES[:, 1]).max())
