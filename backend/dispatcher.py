@@ -609,7 +609,7 @@ class Dispatcher:
         if study.cancelled_at is not None or study.spec_json.get("search") is None:
             return False
         from lab.search import replay
-        from lab.study import StudyError, StudySpec
+        from lab.study import StudyError, StudySpec, member_preset
 
         spec = StudySpec.model_validate(study.spec_json)
         trials = [m for m in study.members if m.baseline is None]
@@ -642,7 +642,7 @@ class Dispatcher:
                 baseline=None,
                 spec=nxt.spec,
                 name=f"{spec.name}: {nxt.label}",
-                preset=None,
+                preset=member_preset(spec, nxt),
             ),
             code_version(),
         )

@@ -219,6 +219,19 @@ def settings(study: StudySpec) -> list[Setting]:
     return out
 
 
+def member_preset(study: StudySpec, member: Setting) -> str | None:
+    """The controller preset an experiment of the study runs, as the service stores it: a
+    baseline's preset; else the preset the study started from (its `base_label` names a preset
+    whose spec is the base's controller) when the member keeps that controller unchanged (an
+    axis or search range over the world or the protocol); None for any other controller."""
+    if member.baseline is not None:
+        return member.baseline
+    preset = PRESETS.get(study.base_label)
+    if preset is None or preset.spec != study.base.controller:
+        return None
+    return study.base_label if member.spec.controller == study.base.controller else None
+
+
 def _culprit(study: StudySpec, base: dict[str, Any], combo: tuple[Any, ...]) -> tuple[str, Any]:
     """The first axis whose value alone makes the base invalid (else the last axis: the values
     are refused only together)."""

@@ -22,7 +22,7 @@ from backend.store import TERMINAL, ExperimentRecord, NewMember, Store, StudyRec
 from backend.validation import build_spec
 from lab.indicators import INDICATORS
 from lab.search import SearchSpec, best_of, replay
-from lab.study import Axis, Setting, StudyError, StudySpec, settings, table
+from lab.study import Axis, Setting, StudyError, StudySpec, member_preset, settings, table
 
 router = APIRouter(prefix="/api/studies", tags=["studies"])
 
@@ -384,8 +384,7 @@ def create_study(
         NewMember(
             spec=s.spec,
             name=f"{study.name}: {s.label}",
-            preset=s.baseline
-            or (body.preset if s.spec.controller == study.base.controller else None),
+            preset=member_preset(study, s),
             label=s.label,
             values=s.values,
             baseline=s.baseline,

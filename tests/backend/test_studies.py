@@ -334,3 +334,24 @@ def test_cancelling_a_search_stops_its_suggestions(api: Api) -> None:
     assert {
         api.client.get(f"/api/experiments/{i}").json()["status"] for i in after["experiments"]
     } <= {"cancelled", "completed"}
+
+
+def test_search_trials_carry_the_preset_like_grid_members(api: Api) -> None:
+    """A search from a preset over a world field keeps the preset's controller: each trial's
+    experiment is stored with the preset name, as a grid member over a world field is; a search
+    over a controller field stores none (the controller is no longer the preset's)."""
+    gain = {"path": "world.energy.gain", "low": 0.05, "high": 0.2}
+    world_search = {**SEARCH, "n": 2, "objective": "maximize energy", "ranges": [gain]}
+    body = {**SEARCH_STUDY, "preset": "random", "search": world_search, "baselines": ["random"]}
+    done = wait_study(api, _post(api, body).json()["id"])
+    grid = _post(api, {**body, "search": None, "axes": [{"path": gain["path"], "values": [0.1]}]})
+    controller_search = _post(api, {**SEARCH_STUDY, "search": {**SEARCH, "n": 1}}).json()
+
+    def presets(study: dict[str, Any]) -> list[str | None]:
+        exps = [api.client.get(f"/api/experiments/{i}").json() for i in study["experiments"]]
+        return [e["preset"] for e in exps]
+
+    assert [s["label"][:2] for s in done["settings"]] == ["#0", "#1", "ra"]
+    assert presets(done) == ["random", "random", "random"]
+    assert presets(grid.json()) == ["random", "random"]
+    assert presets(controller_search) == [None]
