@@ -13,7 +13,7 @@ ifneq ($(UV_FIND_LINKS),)
 export UV_FIND_LINKS
 endif
 
-.PHONY: run test bench setup setup-python lock setup-frontend setup-system lint typecheck imports pytest reproduce clean
+.PHONY: run test bench setup setup-python lock setup-frontend setup-system lint typecheck imports pytest reproduce calibration clean
 
 setup: setup-python setup-frontend
 
@@ -45,6 +45,12 @@ setup-system:
 # The demo experiment, plus the committed reproduction results (if any) as finished experiments.
 run: setup
 	.venv/bin/alec serve --demo $(foreach d,$(wildcard results/gadanho2003*-*),--import $(d))
+
+# docs/calibration.md's tables (docs/calibration.md says how): `make calibration STUDY=<name>`
+# reruns one study file at full size on one core under nice and rewrites the tables,
+# STUDY=all every study file; without STUDY the tables are rewritten from the committed results.
+calibration:
+	nice -n 19 .venv/bin/alec calibration $(if $(filter all,$(STUDY)),--all,$(STUDY))
 
 lint:
 	.venv/bin/ruff check .

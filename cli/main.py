@@ -20,7 +20,7 @@ import typer
 from rich.console import Console
 from rich.table import Table
 
-from cli import import_, live, probe, reproduce, run, serve, stats, sweep, verify
+from cli import calibration, import_, live, probe, reproduce, run, serve, stats, sweep, verify
 from cli.errors import fail
 
 app = typer.Typer(
@@ -93,7 +93,7 @@ def bench(
     out.print(table)
 
 
-for family in (stats, import_, reproduce, verify, serve, live, sweep, probe):
+for family in (stats, import_, reproduce, verify, serve, live, sweep, calibration, probe):
     family.register(app)
 
 

@@ -286,7 +286,7 @@ def sweep(
         if server is not None:
             _submit(study_body, server, token, json_out)
             return
-        _run(study, members, jobs or os.cpu_count() or 1, out_file, json_out)
+        run_study(study, members, jobs or os.cpu_count() or 1, out_file, json_out)
         return
     if smoke:
         fail("--smoke goes with --study")
@@ -350,7 +350,7 @@ def sweep(
         fail(validation_message(exc))
     except StudyError as exc:
         fail(str(exc))
-    _run(study, members, jobs or os.cpu_count() or 1, out_file, json_out)
+    run_study(study, members, jobs or os.cpu_count() or 1, out_file, json_out)
 
 
 def _search_spec(vary: list[str], n: int, objective: str | None, seed: int) -> SearchSpec:
@@ -375,9 +375,17 @@ def _search_spec(vary: list[str], n: int, objective: str | None, seed: int) -> S
         fail(f"--search: {validation_message(exc)}")
 
 
-def _run(
-    study: StudySpec, members: list[Any], jobs: int, out_file: Path | None, json_out: bool
+def run_study(
+    study: StudySpec,
+    members: list[Any],
+    jobs: int,
+    out_file: Path | None,
+    json_out: bool,
+    *,
+    compress: bool = False,
 ) -> None:
+    """Run a study here with a progress bar, write it to `out_file` (its results files
+    gzip-compressed with `compress`) and print its table (as JSON with `json_out`)."""
     import tempfile
 
     from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
@@ -419,7 +427,7 @@ def _run(
             )
     if out_file is not None:
         try:
-            doc = write_study(out_file, study, members, docs, block)
+            doc = write_study(out_file, study, members, docs, block, compress)
         except OSError as exc:
             fail(f"--out: cannot write {out_file} ({exc.strerror or exc})")
     else:

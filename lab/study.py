@@ -10,6 +10,7 @@ table gives each setting's indicators as mean ± 95 % CI over trials in the summ
 
 from __future__ import annotations
 
+import gzip
 import itertools
 import json
 import math
@@ -119,7 +120,8 @@ class Setting:
     """The preset name when this is a baseline."""
 
 
-def _short(path: str) -> str:
+def short_name(path: str) -> str:
+    """A field path's last part, as labels show it."""
     return path.rsplit(".", 1)[-1]
 
 
@@ -148,7 +150,8 @@ def _combinations(study: StudySpec) -> list[tuple[Any, ...]]:
     return list(itertools.product(*values))
 
 
-def _value_text(v: Any) -> str:
+def value_text(v: Any) -> str:
+    """An axis value as labels show it (floats to 4 significant digits)."""
     if isinstance(v, float):
         return f"{v:.4g}"
     return v if isinstance(v, str) else json.dumps(v)
@@ -171,7 +174,7 @@ def settings_of(
             raise StudyError(
                 f"search: {json.dumps(dict(values))} refused ({validation_message(exc)})"
             ) from None
-        text = [f"{_short(p)}={_value_text(v)}" for p, v in values.items()]
+        text = [f"{short_name(p)}={value_text(v)}" for p, v in values.items()]
         out.append(Setting(" ".join([label or study.base_label, *text]), dict(values), spec))
     return out
 
@@ -189,7 +192,7 @@ def settings(study: StudySpec) -> list[Setting]:
     base = study.base.model_dump(mode="json")
     for axis in study.axes:  # a bad path is reported once, whatever its values
         _set_path(json.loads(json.dumps(base)), axis.path, axis.values[0])
-    shorts = [_short(a.path) for a in study.axes]
+    shorts = [short_name(a.path) for a in study.axes]
     if len(set(shorts)) != len(shorts):
         shorts = [a.path for a in study.axes]
     out: list[Setting] = []
@@ -206,7 +209,7 @@ def settings(study: StudySpec) -> list[Setting]:
             ) from None
         label = " ".join(
             [study.base_label]
-            + [f"{s}={_value_text(v)}" for s, v in zip(shorts, combo, strict=True)]
+            + [f"{s}={value_text(v)}" for s, v in zip(shorts, combo, strict=True)]
         )
         values = {a.path: v for a, v in zip(study.axes, combo, strict=True)}
         out.append(Setting(label=label, values=values, spec=spec))
@@ -395,18 +398,25 @@ def write_study(
     members: Sequence[Setting],
     docs: Sequence[Mapping[str, Any]],
     search: Mapping[str, Any] | None = None,
+    compress: bool = False,
 ) -> dict[str, Any]:
     """Write the study document to `out` and every experiment's results file (the `alec run
     --out` format, so `alec report` and `alec compare` read each) into the directory beside it
-    named after it (`study.json` → `study/`). Returns the study document, which lists the
-    files relative to its own directory; `alec report study.json` reads them all."""
+    named after it (`study.json` → `study/`); `compress`: as `.json.gz` (byte-identical for the
+    same results). Returns the study document, which lists the files relative to its own
+    directory; `alec report study.json` reads them all."""
     folder = out.with_suffix("") if out.suffix else out.with_name(out.name + ".d")
     folder.mkdir(parents=True, exist_ok=True)
     rows = table(study, members, [curves_of(d) for d in docs])
     entries = []
     for i, (m, doc, row) in enumerate(zip(members, docs, rows, strict=True)):
         path = folder / f"{i:03d}-{_slug(m.label)}.json"
-        path.write_text(json.dumps(doc, allow_nan=False), encoding="utf-8")
+        text = json.dumps(doc, allow_nan=False)
+        if compress:
+            path = path.with_name(path.name + ".gz")
+            path.write_bytes(gzip.compress(text.encode(), mtime=0))
+        else:
+            path.write_text(text, encoding="utf-8")
         entries.append({**row, "results": str(path.relative_to(out.parent))})
     document = {
         "format": STUDY_FORMAT,

@@ -121,3 +121,21 @@ def test_table_by_hand() -> None:
     )
     assert rows[1]["verdicts"] == {} and rows[1]["baseline"] == "random"
     assert table(study, members, [None, b])[0]["indicators"] == {}
+
+
+def test_member_preset_is_the_presets_while_the_controller_is_unchanged() -> None:
+    from lab.study import member_preset
+
+    axes = (
+        Axis(path="world.energy.gain", values=[0.05]),
+        Axis(path="controller.qnet.temperature", values=[0.05]),
+    )
+    study = _study(axes[0], base_label="ebii", baselines=["random"])
+    world, baseline = settings(study)
+    assert member_preset(study, world) == "ebii" and member_preset(study, baseline) == "random"
+    tuned = _study(axes[1], base_label="ebii")
+    assert member_preset(tuned, settings(tuned)[0]) is None  # no longer the preset's controller
+    custom = _study(axes[0], base_label="my-ebii")  # not a preset's name
+    assert member_preset(custom, settings(custom)[0]) is None
+    renamed = _study(axes[0], base_label="random")  # a preset's name, another controller
+    assert member_preset(renamed, settings(renamed)[0]) is None
