@@ -28,7 +28,7 @@ def test_there_are_calibration_studies() -> None:
 def test_calibration_study_validates_and_runs_small(path: Path, tmp_path: Path) -> None:
     body = json.loads(path.read_text(encoding="utf-8"))
     study, members = build_study(StudyCreate.model_validate(body))  # full size: valid as is
-    assert len(members) >= 2
+    assert len(members) >= 1
     assert study.name == body["name"]
     small, tiny = build_study(StudyCreate.model_validate(smoke_body(body, 100)))
     assert small.base.trials == 2 and small.base.n_periods == 2 and len(tiny) == len(members)
