@@ -159,6 +159,8 @@ def calibration(
 ) -> None:
     """Regenerate the tables of docs/calibration.md from its committed study files (rerun
     the studies named, then rewrite every generated block)."""
+    from lab.study_table import settle
+
     if not doc.is_file():
         fail(f"--doc: no file {doc}")
     if jobs < 1:
@@ -177,6 +179,11 @@ def calibration(
             _adopt(doc, name, from_file)
         else:
             _rerun(doc, name, jobs)
+    if todo:  # their blocks are no longer pending
+        text = doc.read_text(encoding="utf-8")
+        for name in todo:
+            text = settle(text, name)
+        doc.write_text(text, encoding="utf-8")
     text = render_doc(doc)
     if check:
         if text != doc.read_text(encoding="utf-8"):

@@ -10,7 +10,7 @@ against the study's baseline. `replace_blocks` rewrites every block
     <!-- /study -->
 
 of a markdown text with what `render(name, options)` returns; a block marked `pending` keeps its
-text. Pure: no files, no runs (`alec calibration` reads and writes them).
+text until `settle` drops the mark. Pure: no files, no runs (`alec calibration` does those).
 """
 
 from __future__ import annotations
@@ -75,6 +75,19 @@ def replace_blocks(text: str, render: Callable[[str, Mapping[str, str]], str]) -
             return m[0]
         body = render(m["name"], options).rstrip("\n") + "\n"
         return f"<!-- study: {m['name']}{m['options']} -->\n{body}<!-- /study -->"
+
+    return BLOCK.sub(one, text)
+
+
+def settle(text: str, name: str) -> str:
+    """`text` with the `pending` option dropped from NAME's block (its study has results now)."""
+
+    def one(m: re.Match[str]) -> str:
+        if m["name"] != name:
+            return m[0]
+        words = [w for w in m["options"].split() if w != PENDING]
+        head = " ".join([f"<!-- study: {name}", *words]) + " -->"
+        return head + m[0][m[0].index("\n") :]
 
     return BLOCK.sub(one, text)
 

@@ -108,16 +108,28 @@ def test_alec_calibration_reruns_adopts_and_checks(tmp_path: Path) -> None:
     (tmp_path / "log").mkdir()
     study = tmp_path / "log" / "tiny.study.json"
     study.write_text(json.dumps(TINY), encoding="utf-8")
-    log.write_text("# log\n\n<!-- study: tiny indicators=energy -->\n<!-- /study -->\n")
+    log.write_text(
+        "# log\n\n<!-- study: tiny pending indicators=energy -->\nhand\n<!-- /study -->\n"
+    )
 
     res = runner.invoke(app, ["calibration", "--doc", str(log), "--check"])
+    assert res.exit_code == 0, res.output  # a pending block keeps its text
+    study.unlink()
+    res = runner.invoke(app, ["calibration", "--doc", str(log), "--check"])
+    assert res.exit_code == 2 and "no study file" in res.stderr  # but must name a study file
+    study.write_text(json.dumps(TINY), encoding="utf-8")
+    pending = log.read_text(encoding="utf-8")
+    log.write_text(pending.replace(" pending", ""), encoding="utf-8")
+    res = runner.invoke(app, ["calibration", "--doc", str(log), "--check"])
     assert res.exit_code == 2 and "no results" in res.stderr  # not run yet
+    log.write_text(pending, encoding="utf-8")
     res = runner.invoke(app, ["calibration", "tiny", "--doc", str(log)])
     assert res.exit_code == 0, res.output
     results = tmp_path / "log" / "results" / "tiny.json"
     doc = json.loads(results.read_text(encoding="utf-8"))
     assert all(s["results"].endswith(".json.gz") for s in doc["settings"])
     text = log.read_text(encoding="utf-8")
+    assert "<!-- study: tiny indicators=energy -->" in text and "hand" not in text  # not pending
     assert render_table(doc, indicators=["energy"], source="").splitlines()[3] in text
     assert "(log/tiny.study.json)" in text and "(log/results/tiny.json)" in text
     assert runner.invoke(app, ["calibration", "--doc", str(log), "--check"]).exit_code == 0
