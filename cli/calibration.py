@@ -64,8 +64,8 @@ def _results(doc: Path, name: str) -> dict[str, Any]:
         fail(f"study {name!r}: no results {path}; run `alec calibration {name}`")
     if results.get("study") != study.model_dump(mode="json"):
         fail(
-            f"study {name!r}: {path} is of another version of {study_file(doc, name)}; "
-            f"rerun it: `alec calibration {name}`"
+            f"study {name!r}: {path} is of another version of {study_file(doc, name)} (or of "
+            f"a default it relies on); rerun it: `alec calibration {name}`"
         )
     return results
 
