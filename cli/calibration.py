@@ -54,6 +54,18 @@ def _load_study(doc: Path, name: str) -> tuple[Any, list[Any]]:
     return study, members
 
 
+def _same_study(stored: Any, study: Any) -> bool:
+    """The stored study means the study file as it is now: read by today's code (a field added
+    since, with a default that keeps the old meaning, takes that default), it dumps the same."""
+    from pydantic import ValidationError
+
+    try:
+        then = type(study).model_validate(stored)
+    except ValidationError:
+        return False
+    return bool(then.model_dump(mode="json") == study.model_dump(mode="json"))
+
+
 def _results(doc: Path, name: str) -> dict[str, Any]:
     """NAME's committed results, checked to be of its study file as it is now."""
     study, _ = _load_study(doc, name)
@@ -62,7 +74,7 @@ def _results(doc: Path, name: str) -> dict[str, Any]:
         results: dict[str, Any] = json.loads(path.read_text(encoding="utf-8"))
     except OSError:
         fail(f"study {name!r}: no results {path}; run `alec calibration {name}`")
-    if results.get("study") != study.model_dump(mode="json"):
+    if not _same_study(results.get("study"), study):
         fail(
             f"study {name!r}: {path} is of another version of {study_file(doc, name)} (or of "
             f"a default it relies on); rerun it: `alec calibration {name}`"

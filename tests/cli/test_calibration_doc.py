@@ -163,3 +163,19 @@ def test_alec_calibration_reruns_adopts_and_checks(tmp_path: Path) -> None:
     assert res.exit_code == 2 and "another version" in res.stderr
     res = runner.invoke(app, ["calibration", "tiny", "--from", str(swept), "--doc", str(log)])
     assert res.exit_code == 2 and "not a run of" in res.stderr
+
+
+def test_a_field_added_since_keeps_results_fresh_a_changed_value_does_not() -> None:
+    """Committed results stay valid when a field is added later with a default that keeps the
+    old meaning (its key is simply missing from the stored study); a changed value is stale."""
+    from cli.calibration import _load_study, _same_study
+
+    doc = Path("docs/calibration.md")
+    study, _ = _load_study(doc, "random-energy")
+    stored = json.loads(results_file(doc, "random-energy").read_text(encoding="utf-8"))["study"]
+    assert _same_study(stored, study)
+    older = json.loads(json.dumps(stored))
+    older["base"]["world"]["physics"].pop("side_push_mm", None)  # as before the field existed
+    assert _same_study(older, study)
+    older["base"]["world"]["physics"]["skin_mm"] += 0.5
+    assert not _same_study(older, study)
