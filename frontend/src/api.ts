@@ -55,6 +55,11 @@ export class ApiError extends Error {
     this.name = 'ApiError';
   }
 
+  /** A write refused for want of a (valid) token. */
+  get isAuthRefusal(): boolean {
+    return this.status === 401 || this.status === 403;
+  }
+
   /** The 422 problems, if this is a validation error. */
   get problems(): FieldError[] {
     const detail = (this.body as { detail?: unknown } | null)?.detail;
@@ -100,6 +105,14 @@ export interface RequestOptions {
 let readToken: () => string | null = () => null;
 export function setReadToken(get: () => string | null): void {
   readToken = get;
+}
+
+/** Tell the page (its token field listens) when `err` is a write refused for want of a token;
+ * true if it was. */
+export function reportAuthRefusal(err: unknown): boolean {
+  const refused = err instanceof ApiError && err.isAuthRefusal;
+  if (refused) document.dispatchEvent(new CustomEvent('alec:auth-error'));
+  return refused;
 }
 
 async function request<T>(

@@ -1,7 +1,7 @@
 // The submit form, built from GET /api/presets and the field metadata of the OpenAPI document
 // (src/generated/fields.json). The server is the validator: the form sends what was typed and
 // shows each 422 problem next to the input its `loc` names.
-import { api, ApiError, type Experiment, type ExperimentCreate, type Preset } from './api';
+import { api, ApiError, reportAuthRefusal, type Experiment, type ExperimentCreate, type Preset } from './api';
 import { controllerColor } from './colors';
 import { h, clear } from './dom';
 import { mapProblems } from './errors';
@@ -338,8 +338,7 @@ function failureMessages(err: unknown, keys: Iterable<string>): { byField: Map<s
     const { byField, general } = mapProblems(err.problems, keys);
     return { byField, general: general.length || byField.size ? general : [err.message] };
   }
-  if (err instanceof ApiError && (err.status === 401 || err.status === 403)) {
-    document.dispatchEvent(new CustomEvent('alec:auth-error'));
+  if (err instanceof ApiError && reportAuthRefusal(err)) {
     return { byField: new Map(), general: [`${err.message} — writes need a token: run \`alec token create --role submit\` and paste it in the Token field at the top.`] };
   }
   return { byField: new Map(), general: [err instanceof Error ? err.message : String(err)] };

@@ -7,6 +7,7 @@ import {
   controllerName,
   eventsUrl,
   liveUrl,
+  reportAuthRefusal,
   TERMINAL,
   type Curves,
   type Experiment,
@@ -165,7 +166,7 @@ function cancelButton(e: Experiment, onCancelled: (upd: Experiment) => void, onR
     try {
       onCancelled(await api.cancelExperiment(e.id, { token: getToken() }));
     } catch (err) {
-      if (err instanceof ApiError && (err.status === 401 || err.status === 403)) document.dispatchEvent(new CustomEvent('alec:auth-error'));
+      reportAuthRefusal(err);
       btn.disabled = false;
       onRefused((err as Error).message);
     }

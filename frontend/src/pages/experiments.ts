@@ -2,9 +2,9 @@
 // progress by SSE (/api/events), and the submit form.
 import {
   api,
-  ApiError,
   controllerName,
   eventsUrl,
+  reportAuthRefusal,
   STATUSES,
   TERMINAL,
   type Experiment,
@@ -140,7 +140,7 @@ function cancelButton(e: Experiment, slot: HTMLElement, onCancelled: (upd: Exper
     try {
       onCancelled(await api.cancelExperiment(e.id, { token: getToken() }));
     } catch (err) {
-      if (err instanceof ApiError && (err.status === 401 || err.status === 403)) document.dispatchEvent(new CustomEvent('alec:auth-error'));
+      reportAuthRefusal(err);
       btn.disabled = false;
       btn.textContent = 'Cancel';
       btn.title = err instanceof Error ? err.message : String(err);
