@@ -75,14 +75,14 @@ bench: setup
 	@if [ -f scripts/bench_api.py ]; then $(PY) scripts/bench_api.py; fi
 	$(PY) scripts/bench_startup.py
 
-# The paper's Tables 3-5 and Figures 6-11 in the frozen reproduction world (gadanho2003v2, issue 20;
+# The paper's Tables 3-5 and Figures 6-11 in the frozen reproduction world (gadanho2003v3, issue 20;
 # the first reproduction, in gadanho2003, stays committed as results/gadanho2003-20x3000000).
 # Resumable: finished chunks are skipped. The paper's protocol is REPRO_TRIALS=100 REPRO_STEPS=3000000;
 # the committed results use the budget below (docs/reproduction.md says why).
 REPRO_TRIALS ?= 20
 REPRO_STEPS ?= 3000000
 REPRO_JOBS ?= 2
-REPRO_WORLD ?= gadanho2003v2
+REPRO_WORLD ?= gadanho2003v3
 REPRO_DIR ?= results/$(REPRO_WORLD)-$(REPRO_TRIALS)x$(REPRO_STEPS)
 REPRO := .venv/bin/alec reproduce --world $(REPRO_WORLD) --out $(REPRO_DIR) --trials $(REPRO_TRIALS) --steps $(REPRO_STEPS)
 

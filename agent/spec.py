@@ -302,12 +302,14 @@ class QNetSpec(Frozen):
     extrapolated values there are lower, so it is chosen again at every trigger; with 0.7
     no trial collapsed in those 1.5 M steps (energy 0.65, reinforcement +0.14 over the last
     period), but at T = 0.05 they still did by 3 M steps: `temperature` finishes the job."""
-    temperature: Annotated[float, Field(gt=0, le=100)] = 0.3
-    """[DEFAULT D15] Boltzmann–Gibbs temperature T. Calibrated on EBII with γ = 0.7
-    (docs/calibration.md §7, 8 × 3,000,000 steps): 0.05 and 0.1 ended in the pinned trap of
-    `gamma`, 0.2 held 0.55–0.66 energy and then lost a trial to it, 0.3 learned more slowly but
-    no trial was trapped (20 × 3,000,000: energy 0.475 ± 0.015), 0.5 stayed too random (0.35).
-    (The first calibration's 0.05 was chosen with γ = 0.9 in gadanho2003.)"""
+    temperature: Annotated[float, Field(gt=0, le=100)] = 0.2
+    """[DEFAULT D15] Boltzmann–Gibbs temperature T. Calibrated on EBII with γ = 0.7 in
+    `gadanho2003v3` (docs/calibration.md §9, 20 × 3,000,000 steps, last 500,000): 0.2 held
+    energy 0.521 ± 0.010 with no trial trapped, 0.3 0.373 ± 0.016, 0.15 (8 trials) 0.501 with
+    one trial pinned. In `gadanho2003v2` (§7, 8 × 3,000,000) 0.05 and 0.1 ended in the pinned
+    trap of `gamma` and 0.2 lost a trial to it, so 0.3 was chosen there (20 × 3,000,000: 0.475
+    ± 0.015); v3's push off a side contact removes that trap. (The first calibration's 0.05 was
+    chosen with γ = 0.9 in gadanho2003.)"""
     learning: bool = True
     """False freezes the networks at their initial weights (only-cognitive, no-learning)."""
     reward: Literal["trigger", "interval_mean"] = "trigger"

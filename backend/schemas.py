@@ -122,7 +122,7 @@ class ExperimentCreate(BaseModel):
     """A full controller spec (omitted fields take their defaults); give this or `preset`."""
     world: SkipValidation[WorldSpec | str | None] = None
     """A WorldSpec object or a world preset name (`GET /api/presets` lists them); default: the
-    calibrated reproduction world, 'gadanho2003v2'."""
+    calibrated reproduction world, 'gadanho2003v3'."""
     trials: Annotated[Trials | None, Field(strict=True)] = None
     """Independent trials (default 100)."""
     steps: Annotated[Steps | None, Field(strict=True)] = None

@@ -68,18 +68,39 @@ def _same_study(stored: Any, study: Any) -> bool:
 
 def _results(doc: Path, name: str) -> dict[str, Any]:
     """NAME's committed results, checked to be of its study file as it is now."""
-    study, _ = _load_study(doc, name)
+    study, members = _load_study(doc, name)
     path = results_file(doc, name)
     try:
         results: dict[str, Any] = json.loads(path.read_text(encoding="utf-8"))
     except OSError:
         fail(f"study {name!r}: no results {path}; run `alec calibration {name}`")
-    if not _same_study(results.get("study"), study):
+    stale = _stale_member(path.parent, results, members)
+    if not _same_study(results.get("study"), study) or stale:
         fail(
             f"study {name!r}: {path} is of another version of {study_file(doc, name)} (or of "
-            f"a default it relies on); rerun it: `alec calibration {name}`"
+            f"a default it relies on{f': {stale}' if stale else ''}); rerun it: "
+            f"`alec calibration {name}`"
         )
     return results
+
+
+def _stale_member(folder: Path, results: dict[str, Any], members: list[Any]) -> str | None:
+    """The label of the first experiment whose stored spec is not the one the study file gives
+    today: a baseline or an axis names a preset, so a changed preset or world default changes
+    what the study runs without changing the study file. (A search's trials are its own; only
+    the members a study file fixes are compared.)"""
+    from lab.results import read_json
+    from lab.spec import ExperimentSpec
+
+    wanted = {m.label: m.spec.model_dump(mode="json") for m in members}
+    for setting in results.get("settings", []):
+        label, file = setting.get("label"), setting.get("results")
+        if label not in wanted or not file:
+            continue
+        stored = read_json(folder / file).get("spec")
+        if ExperimentSpec.model_validate(stored).model_dump(mode="json") != wanted[label]:
+            return str(label)
+    return None
 
 
 def render_doc(doc: Path) -> str:

@@ -368,11 +368,10 @@ def michel_world() -> WorldSpec:
 GADANHO2003_FILE = Path(__file__).with_name("gadanho2003.json")
 """The first calibration's world, as data: later changes to the defaults above cannot reach it."""
 GADANHO2003V2_FILE = Path(__file__).with_name("gadanho2003v2.json")
-"""The second calibration's world (docs/calibration.md §6–§8), the default of every command."""
+"""The second calibration's world (docs/calibration.md §6–§8), the default until §9."""
 GADANHO2003V3_FILE = Path(__file__).with_name("gadanho2003v3.json")
-"""The third calibration's world (docs/calibration.md §9): the world-side properties hold
-better than in the second, but EBII has not been recalibrated in it (its energy is below the
-second world's), so it is not yet the default."""
+"""The third calibration's world (docs/calibration.md §9), the default of every command since
+the Q-nets were recalibrated on EBII in it (`QNetSpec.temperature` 0.2)."""
 
 GADANHO2003_ADDED: dict[str, dict[str, object]] = {
     "energy": {"release_facing_rad": math.pi, "release_needs_new_hit": False},
@@ -425,7 +424,7 @@ WORLD_PRESETS = {
     "gadanho2003v2": gadanho2003v2_world,
     "gadanho2003v3": gadanho2003v3_world,
 }
-DEFAULT_WORLD = "gadanho2003v2"
+DEFAULT_WORLD = "gadanho2003v3"
 """The world `alec run`, the dashboard's form, the API and `make reproduce` use unless told."""
 
 

@@ -21,8 +21,12 @@ RESULTS = Path(__file__).resolve().parents[2] / "results" / "gadanho2003-20x3000
 SUBSET = ("ebii", "eb", "random", "ebii-switch-no-prediction")
 
 
-def _import(api: Api, controller: str) -> dict[str, Any]:
-    doc = read_json(RESULTS / f"{controller}.json.gz")
+CURRENT = RESULTS.with_name(f"{REPRODUCTION_WORLD}-20x3000000")
+"""The reproduction in the current world (`make reproduce`)."""
+
+
+def _import(api: Api, controller: str, results: Path = RESULTS) -> dict[str, Any]:
+    doc = read_json(results / f"{controller}.json.gz")
     r = api.client.post("/api/experiments/import", json=doc, headers=api.submit)
     assert r.status_code == 201, r.text
     out: dict[str, Any] = r.json()
@@ -43,7 +47,7 @@ def test_paper_page_is_alec_reports_content(paused_api: Api, imported: dict[str,
     assert r.status_code == 200, r.text
     page = r.json()
     # Nothing is imported in the current reproduction world, so the default shows the first one.
-    assert REPRODUCTION_WORLD == "gadanho2003v2" == PAPER_WORLDS[0]
+    assert REPRODUCTION_WORLD == "gadanho2003v3" == PAPER_WORLDS[0]
     assert paper_presets() == (*paper_controllers(), "alec-i-two-criteria")
     assert page["world"] == "gadanho2003" and page["chosen"] == "default"
     assert [e["preset"] for e in page["experiments"]] == list(SUBSET)
@@ -98,3 +102,18 @@ def test_paper_page_of_chosen_experiments_and_the_notes(
     assert paused_api.client.get("/api/paper", params={"ids": "1,x"}).status_code == 422
     notes = paused_api.client.get("/api/paper/notes").json()
     assert notes["path"] == "docs/reproduction-notes.md" and "Where we differ" in notes["markdown"]
+
+
+def test_a_reproduction_in_the_current_world_is_the_default(
+    paused_api: Api, imported: dict[str, Any]
+) -> None:
+    """With both committed reproductions imported (as `make run` does), the page shows the one
+    in the current world: more of its paper controllers (here as many) are there."""
+    current = {c: _import(paused_api, c, CURRENT)["id"] for c in SUBSET}
+    page = paused_api.client.get("/api/paper", params={"permutations": 1000}).json()
+    assert page["world"] == REPRODUCTION_WORLD and page["chosen"] == "default"
+    assert [e["id"] for e in page["experiments"]] == [current[c] for c in SUBSET]
+    ebii = page["tables"][0]["rows"][0]
+    want = our_cell(load_results(CURRENT / "ebii.json.gz"), "energy")
+    assert want is not None and ebii["experiment_id"] == current["ebii"]
+    assert ebii["cells"]["energy"]["ours"]["mean"] == pytest.approx(want.mean, rel=1e-12)

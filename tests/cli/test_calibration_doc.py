@@ -5,6 +5,7 @@ rerunning, adopting and checking a log of its own."""
 
 from __future__ import annotations
 
+import gzip
 import json
 import re
 from pathlib import Path
@@ -156,6 +157,17 @@ def test_alec_calibration_reruns_adopts_and_checks(tmp_path: Path) -> None:
     assert res.exit_code == 0, res.output
     assert stored() == before
     assert json.loads(results.read_text(encoding="utf-8")) == doc
+
+    # a baseline names a preset: results run with another version of it are stale too
+    baseline = results.with_suffix("") / doc["settings"][-1]["results"].split("/")[-1]
+    data = read_json(baseline)
+    data["spec"]["controller"]["triggers"]["interval"] += 1  # as if the preset had changed
+    original = baseline.read_bytes()
+    baseline.write_bytes(gzip.compress(json.dumps(data).encode()))
+    res = runner.invoke(app, ["calibration", "--doc", str(log), "--check"])
+    assert res.exit_code == 2 and "a default it relies on: random" in res.stderr
+    baseline.write_bytes(original)
+    assert runner.invoke(app, ["calibration", "--doc", str(log), "--check"]).exit_code == 0
 
     # results of another version of the study file fail, naming the study
     study.write_text(json.dumps({**TINY, "seed": 5}), encoding="utf-8")

@@ -1,13 +1,15 @@
 """Slow learnability tests: learners beat non-learners on short runs (Welch t, p < 0.01), in the
-default world with the second calibration's controller defaults (docs/calibration.md §7).
+default world (`gadanho2003v3`) with the controller defaults (docs/calibration.md §7, §9).
 
 Runs are deterministic (fixed seeds), so these p-values are properties of the code, not luck.
-Measured (20 × 300,000 steps, seed 1, last sixth): energy EBII 0.213 ± 0.033 against Random's
-0.028 ± 0.010; reinforcement ALEC II −0.315 ± 0.048 against no-learning's −0.446 ± 0.045 (issue
-4's first criterion, a strict xfail in gadanho2003v2 until §7, now passing). Issue 4 also asks
-that only-cognitive beat no-learning on reinforcement: −0.412 ± 0.044 against −0.446 ± 0.045, the
-right way but not significant. That test stays a strict xfail: it fails the suite the day a
-change makes it pass, so the criterion is promoted rather than forgotten.
+Measured in gadanho2003v2 at T 0.3 (20 × 300,000 steps, seed 1, last sixth): energy EBII 0.213 ±
+0.033 against Random's 0.028 ± 0.010; reinforcement ALEC II −0.315 ± 0.048 against no-learning's
+−0.446 ± 0.045 (issue 4's first criterion, a strict xfail until §7, now passing). Issue 4 also
+asks that only-cognitive beat no-learning on reinforcement: −0.412 ± 0.044 against −0.446 ±
+0.045 there, and −0.481 ± 0.011 against −0.488 ± 0.009 (p = 0.33) in the reproduction in
+gadanho2003v3 (20 × 3,000,000 steps, docs/reproduction.md): the right way but not significant.
+That test stays a strict xfail: it fails the suite the day a change makes it pass, so the
+criterion is promoted rather than forgotten.
 """
 
 from __future__ import annotations
@@ -34,7 +36,7 @@ SPECS = {
 }
 
 LONG_STEPS = 1_200_000
-"""EBII needs about a million steps to learn the task at T = 0.3 (docs/calibration.md §7)."""
+"""EBII needs about a million steps to learn the task (docs/calibration.md §7, §9)."""
 EBII_LONG = ExperimentSpec(
     controller=get_preset("ebii"), trials=TRIALS, steps=LONG_STEPS, period=LONG_STEPS // 6, seed=1
 )
@@ -71,8 +73,9 @@ def test_alec_ii_beats_no_learning_on_reinforcement(background_run: Runs) -> Non
 
 @pytest.mark.xfail(
     strict=True,
-    reason="issue 4: only-cognitive's reinforcement is above no-learning's (−0.412 ± 0.044 against"
-    " −0.446 ± 0.045 over 20 × 300,000 steps) but not significantly (docs/calibration.md §5, §7)",
+    reason="issue 4: only-cognitive's reinforcement is above no-learning's (−0.481 ± 0.011 against"
+    " −0.488 ± 0.009 over 20 × 3,000,000 steps in gadanho2003v3) but not significantly"
+    " (docs/reproduction-notes.md)",
 )
 def test_only_cognitive_beats_no_learning_on_reinforcement(background_run: Runs) -> None:
     rules, none = (

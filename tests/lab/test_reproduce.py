@@ -45,7 +45,7 @@ def test_chunked_parallel_run_equals_one_batch(tmp_path: Path) -> None:
         logs, _, sps = run_experiment(exp)  # all four trials in one batch, in this process
         whole = ResultsDocument.from_run(exp, logs, sps, name).dump()
         merged = read_json(path)
-        assert merged["spec"]["world"]["name"] == REPRODUCTION_WORLD == "gadanho2003v2"
+        assert merged["spec"]["world"]["name"] == REPRODUCTION_WORLD == "gadanho2003v3"
         assert trials_of(merged) == trials_of(whole)
         assert merged["summary"] == whole["summary"]
         assert merged["end_states"] == whole["end_states"]

@@ -16,7 +16,7 @@ from pathlib import Path
 import pytest
 
 from lab.report import load_results
-from lab.reproduce import Plan, paper_controllers
+from lab.reproduce import REPRODUCTION_WORLD, Plan, paper_controllers, reproduction_controllers
 from lab.results import ResultsDocument, run_experiment
 from sim.spec import world_preset
 
@@ -29,6 +29,42 @@ FIRST = Plan(
     world="gadanho2003",
 )
 """What `make reproduce` wrote in the first world with the committed budget."""
+CURRENT = Plan(
+    ROOT / "results" / f"{REPRODUCTION_WORLD}-20x3000000",
+    tuple(reproduction_controllers()),
+    trials=20,
+    steps=3_000_000,
+)
+"""What `make reproduce` writes today (the current world, the committed budget): the
+reproduction `docs/reproduction.md` reports and the dashboard shows by default."""
+
+
+def assert_first_period_reruns(path: Path, indices: list[int]) -> None:
+    """Rerun the first period of those trials from the file's spec; compare bit for bit."""
+    doc = ResultsDocument.read(path, level="complete")
+    assert doc.spec is not None
+    logs, _, _ = run_experiment(doc.spec, indices=indices, stop_after_period=0)
+    for log in logs:
+        stored = doc.trials[log.index].periods[0].values()
+        assert log.periods[0] == stored, f"{path.name} trial {log.index} no longer reruns"
+
+
+def test_the_current_reproduction_is_what_make_reproduce_would_run_today() -> None:
+    """Every controller's file holds exactly the spec `alec reproduce` would run now (its
+    preset, the current world, the budget), so a changed preset, default or world makes this
+    fail until the reproduction is rerun."""
+    missing = [c for c in CURRENT.controllers if not CURRENT.final_path(c).is_file()]
+    assert not missing, f"missing results of the current reproduction: {missing}"
+    for controller in CURRENT.controllers:
+        doc = ResultsDocument.read(CURRENT.final_path(controller), level="complete")
+        assert doc.spec == CURRENT.experiment(controller), f"{controller}: rerun the reproduction"
+        assert len(doc.trials) == 20 and all(t.end_state is not None for t in doc.trials)
+
+
+@pytest.mark.parametrize("controller", ["ebii", "alec-ii"])
+def test_current_reproduction_holds_what_this_code_computes(controller: str) -> None:
+    """The first period of trials 0 and 19 rerun bit for bit from the stored spec."""
+    assert_first_period_reruns(CURRENT.final_path(controller), [0, 19])
 
 
 def test_every_paper_controller_has_its_results_file() -> None:
@@ -55,12 +91,7 @@ def test_first_reproduction_holds_what_this_code_computes(controller: str) -> No
     default) can change the numbers under the same spec. Rerun the first period of trial 0 and
     of trial 11 (the one that started inside a lamp's guard before the start-position fix) from
     the stored spec and compare bit for bit."""
-    doc = ResultsDocument.read(FIRST.final_path(controller), level="complete")
-    assert doc.spec is not None
-    logs, _, _ = run_experiment(doc.spec, indices=[0, 11], stop_after_period=0)
-    for log in logs:
-        stored = doc.trials[log.index].periods[0].values()
-        assert log.periods[0] == stored, f"{controller} trial {log.index} no longer reruns"
+    assert_first_period_reruns(FIRST.final_path(controller), [0, 11])
 
 
 @pytest.mark.parametrize("controller", paper_controllers())

@@ -25,8 +25,8 @@ from sim.spec import DEFAULT_WORLD, WorldSpec, world_preset
 TRIALS, STEPS = 8, 120_000
 
 
-WORLDS = (DEFAULT_WORLD, "gadanho2003v3")
-"""The reproduction world and the third calibration's (docs/calibration.md §9)."""
+WORLDS = ("gadanho2003v2", DEFAULT_WORLD)
+"""The second calibration's world (§6–§7) and the reproduction world, the third's (§9)."""
 
 
 def one_source_world(name: str) -> WorldSpec:

@@ -94,12 +94,12 @@ def test_gadanho2003_holds_the_calibrated_energy_values() -> None:
     assert (energy.gain, energy.rear_threshold) == (0.05, 0.2)  # docs/calibration.md step 3
 
 
-def test_the_default_world_is_the_second_calibration() -> None:
-    """The third world waits for EBII's Q-net recalibration (docs/calibration.md §9)."""
-    assert DEFAULT_WORLD == "gadanho2003v2"
+def test_the_default_world_is_the_third_calibration() -> None:
+    """The default since EBII's Q-nets were recalibrated in it (docs/calibration.md §9)."""
+    assert DEFAULT_WORLD == "gadanho2003v3"
     world = world_preset(DEFAULT_WORLD)
     assert world.energy.release_needs_new_hit and world.energy.release_facing_rad < math.pi
-    assert world.physics.renew_each_period
+    assert world.physics.renew_each_period and world.physics.side_push_mm == 2.0
 
 
 def test_world_presets_are_listed_and_unknown_names_explained() -> None:

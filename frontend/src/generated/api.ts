@@ -1120,7 +1120,7 @@ export interface components {
              *       "init_scale": 0.01,
              *       "learning_rate": 0.03,
              *       "gamma": 0.7,
-             *       "temperature": 0.3,
+             *       "temperature": 0.2,
              *       "learning": true,
              *       "reward": "trigger"
              *     }
@@ -1594,7 +1594,7 @@ export interface components {
          *       "seed": 0,
          *       "steps": 100000,
          *       "trials": 4,
-         *       "world": "gadanho2003v2"
+         *       "world": "gadanho2003v3"
          *     }
          * @example {
          *       "controller": {
@@ -2908,12 +2908,14 @@ export interface components {
             gamma: number;
             /**
              * Temperature
-             * @description [DEFAULT D15] Boltzmann–Gibbs temperature T. Calibrated on EBII with γ = 0.7
-             *     (docs/calibration.md §7, 8 × 3,000,000 steps): 0.05 and 0.1 ended in the pinned trap of
-             *     `gamma`, 0.2 held 0.55–0.66 energy and then lost a trial to it, 0.3 learned more slowly but
-             *     no trial was trapped (20 × 3,000,000: energy 0.475 ± 0.015), 0.5 stayed too random (0.35).
-             *     (The first calibration's 0.05 was chosen with γ = 0.9 in gadanho2003.)
-             * @default 0.3
+             * @description [DEFAULT D15] Boltzmann–Gibbs temperature T. Calibrated on EBII with γ = 0.7 in
+             *     `gadanho2003v3` (docs/calibration.md §9, 20 × 3,000,000 steps, last 500,000): 0.2 held
+             *     energy 0.521 ± 0.010 with no trial trapped, 0.3 0.373 ± 0.016, 0.15 (8 trials) 0.501 with
+             *     one trial pinned. In `gadanho2003v2` (§7, 8 × 3,000,000) 0.05 and 0.1 ended in the pinned
+             *     trap of `gamma` and 0.2 lost a trial to it, so 0.3 was chosen there (20 × 3,000,000: 0.475
+             *     ± 0.015); v3's push off a side contact removes that trap. (The first calibration's 0.05 was
+             *     chosen with γ = 0.9 in gadanho2003.)
+             * @default 0.2
              */
             temperature: number;
             /**
