@@ -21,7 +21,7 @@ import shutil
 import sys
 from collections.abc import Mapping
 from pathlib import Path
-from typing import Annotated, Any, Final
+from typing import Annotated, Any, Final, NoReturn
 
 import typer
 
@@ -74,14 +74,20 @@ def _results(doc: Path, name: str) -> dict[str, Any]:
         results: dict[str, Any] = json.loads(path.read_text(encoding="utf-8"))
     except OSError:
         fail(f"study {name!r}: no results {path}; run `alec calibration {name}`")
+    if not _same_study(results.get("study"), study):
+        _refuse_stale(doc, name, "")
     stale = _stale_member(path.parent, results, members)
-    if not _same_study(results.get("study"), study) or stale:
-        fail(
-            f"study {name!r}: {path} is of another version of {study_file(doc, name)} (or of "
-            f"a default it relies on{f': {stale}' if stale else ''}); rerun it: "
-            f"`alec calibration {name}`"
-        )
+    if stale is not None:
+        _refuse_stale(doc, name, f": {stale}")
     return results
+
+
+def _refuse_stale(doc: Path, name: str, relied_on: str) -> NoReturn:
+    fail(
+        f"study {name!r}: {results_file(doc, name)} is of another version of "
+        f"{study_file(doc, name)} (or of a default it relies on{relied_on}); rerun it: "
+        f"`alec calibration {name}`"
+    )
 
 
 def _stale_member(folder: Path, results: dict[str, Any], members: list[Any]) -> str | None:
@@ -89,16 +95,13 @@ def _stale_member(folder: Path, results: dict[str, Any], members: list[Any]) -> 
     today: a baseline or an axis names a preset, so a changed preset or world default changes
     what the study runs without changing the study file. (A search's trials are its own; only
     the members a study file fixes are compared.)"""
-    from lab.results import read_json
-    from lab.spec import ExperimentSpec
+    from lab.results import ResultsDocument
 
-    wanted = {m.label: m.spec.model_dump(mode="json") for m in members}
+    wanted = {m.label: m.spec for m in members}
     for setting in results.get("settings", []):
         label, file = setting.get("label"), setting.get("results")
-        if label not in wanted or not file:
-            continue
-        stored = read_json(folder / file).get("spec")
-        if ExperimentSpec.model_validate(stored).model_dump(mode="json") != wanted[label]:
+        spec = wanted.get(label) if file else None
+        if spec is not None and ResultsDocument.read(folder / file, level="spec").spec != spec:
             return str(label)
     return None
 
