@@ -34,7 +34,6 @@ from sim.khepera import (
     P_MOTOR_USE,
     P_NEW_HIT,
     P_PIXEL_MM,
-    P_PROBE_CLEARANCE,
     P_PROX_FLOOR,
     P_PROX_NOISE_STEPS,
     P_RADIUS,
@@ -45,8 +44,7 @@ from sim.khepera import (
     P_RELEASES,
     P_SIDE_PUSH,
     P_WHEEL_BASE,
-    PROBE_DIST,
-    PROBE_MARGIN,
+    PROBE_DISC_AHEAD,
     PROBE_SX,
     PROBE_SY,
     PROBE_VALUE,
@@ -55,7 +53,7 @@ from sim.khepera import (
     SENSOR_RADIUS,
     SENSOR_SIN,
 )
-from sim.rng import STREAM_SIM, rnd
+from sim.rng import STREAM_SIM, rnd, rnd_local
 
 # Source state columns (per trial × source), see `sources_step`.
 SRC_ON, SRC_WINDOW, SRC_RELEASES, SRC_RECOVER = 0, 1, 2, 3
@@ -102,34 +100,33 @@ def occupied(bitmap: np.ndarray, origin: np.ndarray, inv_pix: float, px: float, 
     return bitmap[iy, ix] != 0
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def proximity_value(
     sx: float,
     sy: float,
     hx: float,
     hy: float,
-    probe: bool,
-    clear_here: float,
+    here_q: int,
+    skip_q: np.ndarray,
     bitmap: np.ndarray,
     origin: np.ndarray,
-    params: np.ndarray,
-    rng: np.ndarray,
-    i: int,
-) -> int:
+    pix: float,
+    floor_noise: int,
+    steps: int,
+    z: np.uint64,
+) -> tuple[np.uint64, int]:
     """Michel's IRSensorDistanceValue at a sensor pose: 3 rays × 5 probes, value table, noise.
 
-    (hx, hy) is the sensor's heading vector (cos θ, −sin θ) in Michel's Y-down frame; with
-    `probe` False no probe can reach an obstacle, so the walk is skipped (the noise is drawn).
-    `clear_here` is `clear` at the sensor's pixel (−1 outside the bitmap): probes nearer than it
-    (with `probe_clearance`'s margin) cannot be in an obstacle pixel and are not looked at."""
-    pix = params[P_PIXEL_MM]
+    (hx, hy) is the sensor's heading vector (cos θ, −sin θ) in Michel's Y-down frame. `here_q`
+    is `clear_q` at the sensor's pixel (−1 outside the bitmap): a probe whose bound `skip_q` it
+    exceeds cannot be in an obstacle pixel and is not looked at (with every probe skipped only
+    the noise is drawn). `z` is the trial's STREAM_SIM state; returns (its next state, value)."""
     inv_pix = 1.0 / pix
     rx, ry = -hy, hx  # the sensor's right-hand side
-    margin = PROBE_MARGIN * pix
     value = 0
-    for ray in range(3 if probe else 0):
+    for ray in range(3):
         for k in range(5):
-            if clear_here > PROBE_DIST[ray, k] * pix + margin:
+            if here_q > skip_q[ray, k]:
                 continue  # free for sure, as a walk would find it
             fwd, lat = PROBE_SY[ray, k] * pix, PROBE_SX[ray, k] * pix
             if occupied(
@@ -137,36 +134,72 @@ def proximity_value(
             ):
                 value += PROBE_VALUE[ray, k]
                 break
-    floor_noise = int(params[P_PROX_FLOOR])
+    return proximity_noise(value, floor_noise, steps, z)
+
+
+@njit(cache=True, inline="always")
+def proximity_noise(
+    value: int, floor_noise: int, steps: int, z: np.uint64
+) -> tuple[np.uint64, int]:
+    """Michel's noise on a proximity value: a floor of Rnd(floor_noise) under it, else ±10 %
+    multiplicative. `z` is the trial's STREAM_SIM state; returns (its next state, value)."""
     if value < floor_noise:
-        return rnd(rng, i, STREAM_SIM, floor_noise)
+        return rnd_local(z, floor_noise)
     if value > 1022:
-        return 1023
-    steps = int(params[P_PROX_NOISE_STEPS])
+        return z, 1023
     # [SRC] value·(0.90 + Rnd(2000)/10000): ±10 % multiplicative noise, truncated.
-    noisy = int(value * ((10000 - steps // 2) + rnd(rng, i, STREAM_SIM, steps)) / 10000.0)
-    return min(noisy, 1023)
+    z, r = rnd_local(z, steps)
+    noisy = int(value * ((10000 - steps // 2) + r) / 10000.0)
+    return z, min(noisy, 1023)
 
 
 @njit(cache=True, inline="always")
 def lamp_contribution(
-    sx: float, sy: float, hx: float, hy: float, lx: float, ly: float, params: np.ndarray
+    sx: float,
+    sy: float,
+    hx: float,
+    hy: float,
+    lx: float,
+    ly: float,
+    reach: float,
+    cos_aperture: float,
+    gain: float,
 ) -> float:
     """One lit lamp's drop of the ambient-light value at a sensor with heading vector (hx, hy)
-    ([SRC] IRSensorLightValue: ⌊cos(1.5 θ)·d·450⌋ within ±60° and 250 mm).
+    ([SRC] IRSensorLightValue: ⌊cos(1.5 θ)·d·450⌋ within ±60° and 250 mm: `reach`, the cosine
+    of the aperture and `gain`, hoisted out of the sensor loop by the caller).
 
     cos θ comes from a dot product; cos(1.5 θ) = c·(4c² − 3) with c = cos(θ/2) =
     sqrt((1 + cos θ)/2) (half- and triple-angle identities), so no atan2 is needed."""
     dx, dy = lx - sx, ly - sy
     D = math.sqrt(dx * dx + dy * dy)
-    d = (params[P_LIGHT_RANGE] - D) / params[P_LIGHT_RANGE]
+    d = (reach - D) / reach
     if d <= 0.0:
         return 0.0
     cos_t = (dx * hx + dy * hy) / D
-    if cos_t <= math.cos(params[P_LIGHT_APERTURE]):
+    if cos_t <= cos_aperture:
         return 0.0
     c = math.sqrt(0.5 * (1.0 + cos_t))
-    return math.floor(c * (4.0 * c * c - 3.0) * d * params[P_LIGHT_GAIN])
+    return math.floor(c * (4.0 * c * c - 3.0) * d * gain)
+
+
+@njit(cache=True, inline="always")
+def _clear_ahead(
+    px: float,
+    py: float,
+    hx: float,
+    hy: float,
+    clear_q: np.ndarray,
+    origin: np.ndarray,
+    inv_pix: float,
+    disc_q: int,
+) -> bool:
+    """Is the disc holding every probe of the sensor at (px, py), heading (hx, hy), free of
+    obstacle pixels? (`PROBE_DISC_AHEAD`; outside the bitmap it is not known to be.)"""
+    ix = int(math.floor((px - origin[0]) * inv_pix + PROBE_DISC_AHEAD * hx))
+    iy = int(math.floor((py - origin[1]) * inv_pix + PROBE_DISC_AHEAD * hy))
+    inside = 0 <= iy < clear_q.shape[0] and 0 <= ix < clear_q.shape[1]
+    return inside and int(clear_q[iy, ix]) > disc_q
 
 
 @njit(cache=True)
@@ -175,7 +208,10 @@ def sense_kernel(
     y: np.ndarray,
     a: np.ndarray,
     bitmap: np.ndarray,
-    clear: np.ndarray,
+    clear_q: np.ndarray,
+    skip_q: np.ndarray,
+    reach_q: int,
+    disc_q: int,
     origin: np.ndarray,
     lamps: np.ndarray,
     src: np.ndarray,
@@ -193,13 +229,19 @@ def sense_kernel(
     prox (N, 8) and light (N, 8) are normalised to [0, 1] as spec §3.4: p = value/1023 and
     ℓ = clip((500 − value)/450, 0, 1). rear_lamp (N, L) is the noiseless normalised light each
     lamp alone gives the rear sensors (6, 7), which drives the energy gain (spec §3.5).
-    `visible` (L,) is scratch space, preallocated by the caller (nothing is allocated per step)."""
+    `visible` (L,) is scratch space, preallocated by the caller (nothing is allocated per step).
+    The draws of a robot are the ones Michel makes, in his order: per sensor the proximity
+    noise, then the light noise."""
     dark, floor_, gain = params[P_LIGHT_DARK], params[P_LIGHT_FLOOR], params[P_LIGHT_GAIN]
     noise_div = params[P_LIGHT_NOISE_DIV]
-    seen2 = (params[P_LIGHT_RANGE] + SENSOR_RADIUS) ** 2
-    clearance, inv_pix = params[P_PROBE_CLEARANCE], 1.0 / params[P_PIXEL_MM]
+    reach, cos_aperture = params[P_LIGHT_RANGE], math.cos(params[P_LIGHT_APERTURE])
+    seen2 = (reach + SENSOR_RADIUS) ** 2
+    pix = params[P_PIXEL_MM]
+    inv_pix = 1.0 / pix
+    floor_noise, steps = int(params[P_PROX_FLOOR]), int(params[P_PROX_NOISE_STEPS])
     L = lamps.shape[0]
     for i in range(x.shape[0]):
+        z = rng[i, STREAM_SIM]  # the stream lives in a register for the robot's 16 draws
         ca, sa = math.cos(a[i]), math.sin(a[i])
         # Work that cannot change a value is skipped: lamps out of range of every sensor,
         # and the probe walk when every obstacle is beyond the probes' reach.
@@ -215,24 +257,32 @@ def sense_kernel(
             hy = -(sa * SENSOR_COS[k] + ca * SENSOR_SIN[k])  # −sin(α + α_s)
             ix = int(math.floor((px - origin[0]) * inv_pix))
             iy = int(math.floor((py - origin[1]) * inv_pix))
-            inside = 0 <= iy < clear.shape[0] and 0 <= ix < clear.shape[1]
-            here = clear[iy, ix] if inside else -1.0
-            probe = not inside or here <= clearance
-            v = proximity_value(px, py, hx, hy, probe, here, bitmap, origin, params, rng, i)
+            inside = 0 <= iy < clear_q.shape[0] and 0 <= ix < clear_q.shape[1]
+            here = int(clear_q[iy, ix]) if inside else -1
+            if here > reach_q or _clear_ahead(px, py, hx, hy, clear_q, origin, inv_pix, disc_q):
+                # no probe can reach an obstacle: only the noise is drawn
+                z, v = proximity_noise(0, floor_noise, steps, z)
+            else:
+                z, v = proximity_value(
+                    px, py, hx, hy, here, skip_q, bitmap, origin, pix, floor_noise, steps, z
+                )
             prox[i, k] = v / 1023.0
             value = dark
             for j in range(L):
                 if not visible[j]:
                     continue
-                c = lamp_contribution(px, py, hx, hy, lamps[j, 0], lamps[j, 1], params)
+                c = lamp_contribution(
+                    px, py, hx, hy, lamps[j, 0], lamps[j, 1], reach, cos_aperture, gain
+                )
                 value -= c
                 if k >= 6:
                     rear_lamp[i, j] = max(rear_lamp[i, j], min(c / gain, 1.0))
             value = max(value, floor_)
-            r = rnd(rng, i, STREAM_SIM, 200)
+            z, r = rnd_local(z, 200)
             if noise_div > 0.0:  # [SRC] value −= value·(Rnd(200) − 100)/2000, C truncation
                 value -= float(int(value * (r - 100) / noise_div))
             light[i, k] = min(max((dark - value) / gain, 0.0), 1.0)
+        rng[i, STREAM_SIM] = z
         light_max[i] = light[i].max()  # I_l (spec §3.4, D4)
         prox_max[i] = prox[i].max()  # I_o
 

@@ -63,6 +63,25 @@ PROBE_MARGIN = 2.0 * math.sqrt(2.0)
 pixel diagonal from their pixel centres (√2), doubled against rounding at pixel boundaries."""
 
 
+def _probe_disc() -> tuple[float, float]:
+    """(ahead, radius), pixels: a disc centred `ahead` in front of a sensor that holds all its
+    probe points (the smallest such disc on the sensor's axis, on a 0.1-pixel grid; any centre
+    is sound, its radius is measured exactly)."""
+    best = (0.0, math.inf)
+    for ahead in np.arange(0.0, float(PROBE_SY.max()), 0.1):
+        radius = float(np.hypot(PROBE_SX, PROBE_SY - ahead).max())
+        if radius < best[1]:
+            best = (float(ahead), radius)
+    return best
+
+
+PROBE_DISC_AHEAD, PROBE_DISC_RADIUS = _probe_disc()
+"""A sensor sees no obstacle if the pixel `PROBE_DISC_AHEAD` pixels in front of it is farther than
+`PROBE_DISC_RADIUS` + `PROBE_MARGIN` from every obstacle pixel: a test that, unlike
+`probe_clearance` around the sensor itself, lets the sensors that face away from a near wall skip
+their walk."""
+
+
 SENSOR_RADIUS = float(np.hypot(SENSOR_POSES[:, 0], SENSOR_POSES[:, 1]).max())
 """Farthest a sensor sits from the robot centre, mm."""
 
@@ -76,9 +95,18 @@ class CompiledWorld:
     """(M, 4) obstacles x0, y0, x1, y1 in mm, outer walls included."""
     bitmap: np.ndarray
     """(H, W) uint8 obstacle bitmap at `pixel_mm` resolution (Michel's 2 mm pixels)."""
-    clear: np.ndarray
-    """(H, W) float64 distance, mm, from each pixel centre to the nearest obstacle pixel centre
-    (lets the sensor kernel skip probe walks that cannot hit anything)."""
+    clear_q: np.ndarray
+    """(H, W) uint8 distance from each pixel centre to the nearest obstacle pixel centre, in
+    quarter pixels rounded down and capped at 255 (lets the sensor kernel skip probe walks that
+    cannot hit anything; a byte a pixel keeps the grid in cache, and rounding down only ever
+    makes the kernel look at a probe it could have skipped)."""
+    probe_skip_q: np.ndarray
+    """(3, 5) int64: a probe of a sensor whose `clear_q` exceeds this cannot be in an obstacle
+    pixel (`PROBE_DIST` + `PROBE_MARGIN`, in quarter pixels rounded down)."""
+    probe_reach_q: int
+    """A sensor whose `clear_q` exceeds this sees no obstacle at all (`probe_clearance`)."""
+    probe_disc_q: int
+    """A sensor whose `clear_q` `PROBE_DISC_AHEAD` in front of it exceeds this sees no obstacle."""
     origin: np.ndarray
     """(2,) mm coordinates of the bitmap's pixel (0, 0) corner."""
     lamps: np.ndarray
@@ -119,7 +147,6 @@ PARAM_NAMES = (
     "bump_margin",
     "contact_margin",
     "frontal_cos",
-    "probe_clearance",
     "clean_gap",
     "new_hit",
     "facing_cos",
@@ -154,7 +181,6 @@ PARAM_NAMES = (
     P_BUMP_MARGIN,
     P_CONTACT_MARGIN,
     P_FRONTAL_COS,
-    P_PROBE_CLEARANCE,
     P_CLEAN_GAP,
     P_NEW_HIT,
     P_FACING_COS,
@@ -200,7 +226,6 @@ def pack_params(w: WorldSpec) -> np.ndarray:
         "bump_margin": ph.bump_margin_mm,
         "contact_margin": ph.contact_margin_mm,
         "frontal_cos": math.cos(ph.frontal_octant_rad),
-        "probe_clearance": probe_clearance(s.pixel_mm),
         # A contact step ending with the edge this far from every wall leaves no pymunk
         # arbiter: its circle is skin_mm larger and a contact needs an overlap.
         "clean_gap": ph.skin_mm + ph.collision_slop_mm + 0.5,
@@ -230,13 +255,25 @@ def rasterise(w: WorldSpec) -> tuple[np.ndarray, np.ndarray]:
     return bitmap, np.array([ox, oy], dtype=np.float64)
 
 
+CLEAR_Q = 4
+"""`CompiledWorld.clear_q` counts quarter pixels: 0.5 mm at Michel's 2 mm pixels, finer than the
+probe bounds need and a power of two, so that pixel distances scale exactly."""
+
+
 def compile_world(w: WorldSpec) -> CompiledWorld:
     rects = np.array([(r.x0, r.y0, r.x1, r.y1) for r in w.all_rects()], dtype=np.float64)
     bitmap, origin = rasterise(w)
-    clear = distance_transform_edt(bitmap == 0) * w.sensors.pixel_mm
+    clear_px = distance_transform_edt(bitmap == 0)
+    clear_q = np.minimum(np.floor(clear_px * CLEAR_Q), 255).astype(np.uint8)
+    skip_q = np.floor((PROBE_DIST + PROBE_MARGIN) * CLEAR_Q).astype(np.int64)
+    reach_q = int(math.floor(probe_clearance(1.0) * CLEAR_Q))
+    disc_q = int(math.floor((PROBE_DISC_RADIUS + PROBE_MARGIN) * CLEAR_Q))
     lamps = np.array([(s.x, s.y) for s in w.sources], dtype=np.float64).reshape(-1, 2)
-    pockets = enclosed_pockets(clear, w.robot.diameter_mm / 2)
-    return CompiledWorld(w, rects, bitmap, clear, origin, lamps, pockets, pack_params(w))
+    pockets = enclosed_pockets(clear_px * w.sensors.pixel_mm, w.robot.diameter_mm / 2)
+    params = pack_params(w)
+    return CompiledWorld(
+        w, rects, bitmap, clear_q, skip_q, reach_q, disc_q, origin, lamps, pockets, params
+    )
 
 
 def enclosed_pockets(clear: np.ndarray, radius: float) -> np.ndarray:

@@ -22,13 +22,18 @@ import numpy as np
 import pymunk
 from pymunk._chipmunk import lib as _cp
 
+from sim import chipmunk
 from sim.spec import WorldSpec
+
+_NATIVE_OK: list[bool] = []
+"""Once per process: may contact steps call Chipmunk from numba (`sim.chipmunk`)?"""
 
 
 class ContactSolver:
     """Per-trial pymunk spaces, used only on steps where a robot could touch an obstacle."""
 
-    def __init__(self, world: WorldSpec, n_trials: int) -> None:
+    def __init__(self, world: WorldSpec, n_trials: int, native: bool | None = None) -> None:
+        """`native` None: Chipmunk is called from numba where `native_calls_ok` allows it."""
         ph, r = world.physics, world.robot.radius_mm
         self.substeps = ph.substeps
         self.h = 1.0 / ph.substeps
@@ -38,11 +43,21 @@ class ContactSolver:
         self.bodies: list[pymunk.Body] = []
         self.shapes: list[pymunk.Circle] = []
         self.world = world
-        for _ in range(n_trials):
-            space, body, shape = self._space()
+        # The Chipmunk objects' addresses, for the native path (the lists keep them alive).
+        self.ptrs = np.zeros((3, n_trials), dtype=np.uint64)
+        for i in range(n_trials):
+            self._set(i, *self._space())
+        self.native = native_calls_ok() if native is None else native
+        self.fns = chipmunk.addresses() if self.native else np.zeros(0, dtype=np.uint64)
+
+    def _set(self, i: int, space: pymunk.Space, body: pymunk.Body, shape: pymunk.Circle) -> None:
+        if i == len(self.spaces):
             self.spaces.append(space)
             self.bodies.append(body)
             self.shapes.append(shape)
+        self.spaces[i], self.bodies[i], self.shapes[i] = space, body, shape
+        for row, cdata in enumerate((space._space, body._body, shape._shape)):
+            self.ptrs[row, i] = chipmunk.pointer(cdata)
 
     def _space(self) -> tuple[pymunk.Space, pymunk.Body, pymunk.Circle]:
         """A fresh Space with the static walls and the robot."""
@@ -75,7 +90,7 @@ class ContactSolver:
         runner renews the spaces where checkpoints are taken (`PhysicsSpec.renew_each_period`),
         so that a resumed run sees exactly the spaces the uninterrupted one saw."""
         for i in range(len(self.spaces)):
-            self.spaces[i], self.bodies[i], self.shapes[i] = self._space()
+            self._set(i, *self._space())
 
     def step(
         self,
@@ -96,7 +111,26 @@ class ContactSolver:
         `Space.step`: the same C calls with the same values (the properties only forward to
         them; the Python methods add bookkeeping for callbacks, deferred adds and the `shapes`
         listing that these spaces never use), without the Python overhead that made contacts a
-        fifth of a batched step (issue 16)."""
+        fifth of a batched step (issue 16); where `native_calls_ok`, by a numba kernel that makes
+        the same calls by address (`sim.chipmunk.contact_kernel`)."""
+        if self.native:
+            chipmunk.contact_kernel(
+                self.fns,
+                idx,
+                self.ptrs[0],
+                self.ptrs[1],
+                self.ptrs[2],
+                x,
+                y,
+                a,
+                target,
+                dirty,
+                self.mass,
+                self.moment,
+                self.h,
+                self.substeps,
+            )
+            return
         m, inertia, h, cp = self.mass, self.moment, self.h, _cp
         for i in idx.tolist():
             cp_space, cp_body = self.spaces[i]._space, self.bodies[i]._body
@@ -125,3 +159,38 @@ class ContactSolver:
             x[i], y[i] = pos.x, pos.y
             a[i] = -cp.cpBodyGetAngle(cp_body)
             dirty[i] = True  # until the after-move pass finds the body clear of every wall
+
+
+def native_calls_ok() -> bool:
+    """May contact steps call Chipmunk from numba? Only on an ABI whose struct passing
+    `sim.chipmunk` declares, and only if a few hundred contact steps of both paths from the same
+    random poses (robots overlapping walls, pushed out by the solver) agree bit for bit; checked
+    once per process."""
+    if not _NATIVE_OK:
+        _NATIVE_OK.append(chipmunk.abi_supported() and _paths_agree())
+    return _NATIVE_OK[0]
+
+
+def _paths_agree(trials: int = 12, steps: int = 25) -> bool:
+    from sim.spec import default_world  # a world with inner obstacles and corners
+
+    world = default_world()
+    rng = np.random.default_rng(16)
+    n = trials
+    poses = [rng.uniform(0.0, world.width_mm, n), rng.uniform(0.0, world.height_mm, n)]
+    poses.append(rng.uniform(-np.pi, np.pi, n))
+    runs = []
+    for native in (False, True):
+        solver = ContactSolver(world, n, native=native)
+        x, y, a = (p.copy() for p in poses)
+        dirty = np.zeros(n, dtype=np.bool_)
+        draws = np.random.default_rng(17)
+        for step in range(steps):
+            target = draws.uniform(-6.0, 6.0, (n, 3)) * np.array([1.0, 1.0, 0.05])
+            idx = np.flatnonzero(draws.random(n) < 0.8).astype(np.int64)
+            solver.step(idx, x, y, a, target, dirty)
+            dirty[draws.random(n) < 0.3] = False  # some spaces left clean, as after_move does
+            if step == steps // 2:
+                solver.renew()
+        runs.append(np.concatenate([x, y, a, dirty.astype(np.float64)]))
+    return bool(np.array_equal(runs[0].view(np.uint64), runs[1].view(np.uint64)))

@@ -23,13 +23,28 @@ _GOLDEN = np.uint64(0x9E3779B97F4A7C15)
 
 
 @njit(cache=True, inline="always")
+def splitmix(z: np.uint64) -> tuple[np.uint64, np.uint64]:
+    """One SplitMix64 step from a stream state held in a local: (next state, 64 random bits)."""
+    z = z + uint64(0x9E3779B97F4A7C15)
+    r = (z ^ (z >> uint64(30))) * uint64(0xBF58476D1CE4E5B9)
+    r = (r ^ (r >> uint64(27))) * uint64(0x94D049BB133111EB)
+    return z, r ^ (r >> uint64(31))
+
+
+@njit(cache=True, inline="always")
 def next_u64(state: np.ndarray, i: int, s: int) -> np.uint64:
     """Advance stream s of trial i and return 64 random bits (SplitMix64)."""
-    z = state[i, s] + uint64(0x9E3779B97F4A7C15)
+    z, r = splitmix(state[i, s])
     state[i, s] = z
-    z = (z ^ (z >> uint64(30))) * uint64(0xBF58476D1CE4E5B9)
-    z = (z ^ (z >> uint64(27))) * uint64(0x94D049BB133111EB)
-    return z ^ (z >> uint64(31))
+    return r
+
+
+@njit(cache=True, inline="always")
+def rnd_local(z: np.uint64, x: int) -> tuple[np.uint64, int]:
+    """`rnd` on a stream state held in a local: (next state, Rnd(x)). A kernel that draws many
+    numbers for one trial keeps the state in a register and stores it back once."""
+    z, r = splitmix(z)
+    return z, (int(r >> uint64(49)) * x) >> 15
 
 
 @njit(cache=True, inline="always")

@@ -18,7 +18,9 @@ from agent.behaviours import (
 )
 from agent.spec import BehaviourSpec
 from sim import kernels as kn
+from sim.chipmunk import abi_supported
 from sim.khepera import SENSOR_POSES, CompiledWorld, compile_world
+from sim.physics import ContactSolver, native_calls_ok
 from sim.reference import read_sensors
 from sim.rng import STREAM_START, seed_streams
 from sim.spec import (
@@ -29,6 +31,7 @@ from sim.spec import (
     WorldSpec,
     default_world,
     gadanho2003_world,
+    gadanho2003v3_world,
     michel_world,
 )
 from sim.world import BatchWorld
@@ -156,6 +159,56 @@ def test_sensor_kernel_equals_the_scalar_reference() -> None:
         prox, light = read_sensors(cw, w.x[i], w.y[i], w.a[i], [True, True], ref_rng, i)
         assert list(obs.prox[i]) == prox
         assert list(obs.light[i]) == light
+
+
+@pytest.mark.parametrize("world", [default_world, gadanho2003v3_world, michel_world])
+def test_sensor_kernel_equals_the_reference_beside_walls_and_in_corners(world: object) -> None:
+    """The kernel skips the probes that cannot reach an obstacle; the reference walks every
+    probe. Uniform poses (beside walls, in corners, inside the guards, overlapping bricks)
+    exercise every skip bound: a skip that missed an obstacle pixel would change a value."""
+    spec = world()  # type: ignore[operator]
+    rng = np.random.default_rng(5)
+    n = 1500
+    w = BatchWorld(spec, np.arange(n))
+    w.x[:] = rng.uniform(0.0, spec.width_mm, n)
+    w.y[:] = rng.uniform(0.0, spec.height_mm, n)
+    w.a[:] = rng.uniform(-math.pi, math.pi, n)
+    ref_rng = w.rng.copy()
+    obs = w.sense()
+    near = 0
+    for i in range(n):
+        prox, light = read_sensors(w.cw, w.x[i], w.y[i], w.a[i], [True, True], ref_rng, i)
+        assert list(obs.prox[i]) == prox, f"robot {i} at ({w.x[i]:.2f}, {w.y[i]:.2f})"
+        assert list(obs.light[i]) == light
+        near += max(prox) > 0.1
+    assert np.array_equal(ref_rng, w.rng)  # the same draws, in the same order
+    assert near > n // 10  # many of the robots do see an obstacle
+
+
+def test_contact_steps_through_numba_equal_the_cffi_calls() -> None:
+    """Contacts call Chipmunk from a numba kernel where the ABI allows (`sim.chipmunk`); its
+    poses equal the cffi loop's bit for bit over a run full of contacts and fresh spaces."""
+    if abi_supported():
+        assert native_calls_ok()  # on this platform the fast path must be the one in use
+    spec = gadanho2003v3_world()
+    q = pack_behaviours(BehaviourSpec())
+    runs = []
+    for native in (False, True):
+        w = BatchWorld(spec, np.arange(24))
+        w.contacts = ContactSolver(spec, w.n, native=native)
+        rng = np.random.default_rng(3)
+        beh, cmd = np.zeros(w.n, dtype=np.int64), np.zeros((w.n, 2))
+        for t in range(3000):
+            if t % 25 == 0:
+                beh[:] = rng.integers(0, 3, w.n)
+            if t % 1000 == 0:
+                w.begin_period()
+            obs = w.sense()
+            behaviours_kernel(beh, obs.prox, obs.light, q, cmd)
+            w.move(cmd)
+        assert w.contact_steps > 500
+        runs.append(np.concatenate([w.x, w.y, w.a, w.energy]))
+    assert np.array_equal(runs[0].view(np.uint64), runs[1].view(np.uint64))
 
 
 def test_a_source_releases_at_most_n_times_then_goes_dark_until_it_recovers() -> None:
