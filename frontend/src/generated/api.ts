@@ -1627,7 +1627,7 @@ export interface components {
             /**
              * World
              * @description A WorldSpec object or a world preset name (`GET /api/presets` lists them); default: the
-             *     calibrated reproduction world, 'gadanho2003v2'.
+             *     calibrated reproduction world, 'gadanho2003v3'.
              */
             world?: components["schemas"]["WorldSpec"] | string | null;
             /**
@@ -3423,7 +3423,7 @@ export interface components {
             /**
              * World
              * @description A WorldSpec object or a world preset name (`GET /api/presets` lists them); default: the
-             *     calibrated reproduction world, 'gadanho2003v2'.
+             *     calibrated reproduction world, 'gadanho2003v3'.
              */
             world?: components["schemas"]["WorldSpec"] | string | null;
             /**
