@@ -22,7 +22,7 @@ from agent import eb as emotion
 from agent import goals, homeostasis
 from agent.behaviours import behaviours_kernel, pack_behaviours
 from agent.cognitive import RuleBank
-from agent.selection import boltzmann_select
+from agent.selection import boltzmann_pick
 from agent.spec import BEHAVIOURS, INPUTS, ControllerSpec
 from sim.observation import Observation
 from sim.rng import STREAM_AGENT, rnd, uniform
@@ -35,39 +35,76 @@ N_INPUTS = len(INPUTS)
 
 
 @njit(cache=True)
-def _uniforms(rng: np.ndarray, idx: np.ndarray, out: np.ndarray) -> None:
-    for j in range(idx.shape[0]):
-        out[j] = uniform(rng, idx[j], STREAM_AGENT)
-
-
-@njit(cache=True)
 def _random_choice(rng: np.ndarray, idx: np.ndarray, n: int, out: np.ndarray) -> None:
     for j in range(idx.shape[0]):
         out[idx[j]] = rnd(rng, idx[j], STREAM_AGENT, n)
 
 
 @njit(cache=True)
-def _commit(
+def _select_and_commit(
     idx: np.ndarray,
-    choice: np.ndarray,
     q_now: np.ndarray,
     bonus: np.ndarray,
     x_now: np.ndarray,
+    temperature: float,
+    rng: np.ndarray,
     behaviour: np.ndarray,
     q: np.ndarray,
     bonus_out: np.ndarray,
     x_prev: np.ndarray,
     decided: np.ndarray,
+    scratch: np.ndarray,
 ) -> None:
-    """Record the decisions of trials idx (the state they were taken in, for the next update)."""
+    """Boltzmann–Gibbs selection on Q + rule bonus for trials idx (a uniform from each trial's
+    STREAM_AGENT), and the record of each decision: the state it was taken in, for the next
+    update. `scratch` (B,) holds a row of Q + bonus."""
     for j in range(idx.shape[0]):
         i = idx[j]
-        behaviour[i] = choice[j]
+        u = uniform(rng, i, STREAM_AGENT)
+        for b in range(q.shape[1]):
+            scratch[b] = q_now[j, b] + bonus[j, b]
+        behaviour[i] = boltzmann_pick(scratch, temperature, u)
         decided[i] = True
         for b in range(q.shape[1]):
             q[i, b], bonus_out[i, b] = q_now[j, b], bonus[j, b]
         for d in range(x_prev.shape[1]):
             x_prev[i, d] = x_now[j, d]
+
+
+@njit(cache=True)
+def _begin_decisions(
+    idx: np.ndarray,
+    t: int,
+    interval_reward: bool,
+    value: np.ndarray,
+    light: np.ndarray,
+    obstacle: np.ndarray,
+    avail: np.ndarray,
+    phi: np.ndarray,
+    decided: np.ndarray,
+    triggers: np.ndarray,
+    phi_sum: np.ndarray,
+    decided_at: np.ndarray,
+    x_now: np.ndarray,
+    prev: np.ndarray,
+    reward: np.ndarray,
+) -> int:
+    """The bookkeeping of trials idx triggering at step t, before any learning: count the
+    trigger, their six state inputs (spec §3.4, INPUTS order), which have a previous decision
+    to learn from, and the reward of the RL step ending now (`QNetSpec.reward`: this step's φ,
+    or the mean φ over the steps the behaviour ran, this one included), which resets the
+    interval sums. Returns how many have a previous decision."""
+    _inputs(idx, value, light, obstacle, avail, x_now)
+    n_prev = 0
+    for j in range(idx.shape[0]):
+        i = idx[j]
+        triggers[i] += 1
+        prev[j] = decided[i]
+        n_prev += decided[i]
+        reward[j] = phi_sum[i] / max(t - decided_at[i], 1) if interval_reward else phi[i]
+        phi_sum[i] = 0.0
+        decided_at[i] = t
+    return n_prev
 
 
 @njit(cache=True)
@@ -172,6 +209,8 @@ class BatchController:
         self.decided_at = np.zeros(n, dtype=np.int64)
         """(N,) step of the last decision."""
         self.cmd = np.zeros((n, 2))
+        self._row = np.zeros(N_BEHAVIOURS)
+        """Scratch: one trial's Q + rule bonus at selection."""
 
     def since_trigger(self, t: int) -> np.ndarray:
         """(N,) steps from the last trigger step to step t."""
@@ -235,75 +274,84 @@ class BatchController:
         return self.cmd
 
     def _decide(self, t: int, idx: np.ndarray, obs: Observation) -> None:
-        self.triggers[idx] += 1
+        """Learn from the previous decision of trials idx and select their next behaviour. The
+        Python here is per call, not per trial: a handful of compiled calls serve all trials
+        that trigger at step t (issue 16)."""
         if self.spec.selector == "random":
+            self.triggers[idx] += 1
             _random_choice(self.rng, idx, N_BEHAVIOURS, self.behaviour)
             return
-        x_now = np.empty((len(idx), N_INPUTS))
-        _inputs(idx, self.gs.value, obs.light_intensity, obs.obstacle, obs.availability, x_now)
-        prev = self.decided[idx]  # which of them have a previous decision to learn from
-        q_now, td = self._learn_q(idx, prev, x_now, self._reward(t, idx))
-        bonus = np.zeros_like(q_now)
-        if self.rules is not None:
-            self._learn_rules(t, idx, prev, td)
-            self.rules.add_bonus(idx, x_now, bonus)
-        u = np.empty(len(idx))
-        _uniforms(self.rng, idx, u)
-        assert self.spec.qnet is not None
-        choice = boltzmann_select(q_now + bonus, self.spec.qnet.temperature, u)
-        _commit(
+        qnet = self.spec.qnet
+        assert qnet is not None
+        k = len(idx)
+        x_now, prev, reward = np.empty((k, N_INPUTS)), np.empty(k, dtype=np.bool_), np.empty(k)
+        n_prev = _begin_decisions(
             idx,
-            choice,
+            t,
+            qnet.reward != "trigger",
+            self.gs.value,
+            obs.light_intensity,
+            obs.obstacle,
+            obs.availability,
+            self.out.phi,
+            self.decided,
+            self.triggers,
+            self.phi_sum,
+            self.decided_at,
+            x_now,
+            prev,
+            reward,
+        )
+        q_now, td = self._learn_q(idx, prev, n_prev, x_now, reward)
+        bonus = np.zeros((k, N_BEHAVIOURS))
+        if self.rules is not None:
+            self._learn_rules(t, idx, prev, n_prev, td)
+            self.rules.add_bonus(idx, x_now, bonus)
+        _select_and_commit(
+            idx,
             q_now,
             bonus,
             x_now,
+            qnet.temperature,
+            self.rng,
             self.behaviour,
             self.q,
             self.bonus,
             self.x_prev,
             self.decided,
+            self._row,
         )
 
-    def _reward(self, t: int, idx: np.ndarray) -> np.ndarray:
-        """The reward of the RL step ending now for trials idx (QNetSpec.reward), and reset of
-        the interval sums."""
-        assert self.spec.qnet is not None
-        if self.spec.qnet.reward == "trigger":
-            reward = self.out.phi[idx].copy()
-        else:  # mean φ over the steps the behaviour ran, this trigger step included
-            steps = np.maximum(t - self.decided_at[idx], 1)
-            reward = self.phi_sum[idx] / steps
-        self.phi_sum[idx] = 0.0
-        self.decided_at[idx] = t
-        return reward
-
     def _learn_q(
-        self, idx: np.ndarray, prev: np.ndarray, x_now: np.ndarray, reward: np.ndarray
+        self, idx: np.ndarray, prev: np.ndarray, n_prev: int, x_now: np.ndarray, reward: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray]:
-        """Q-learning step for trials with a previous decision; Q(x_now) for all of idx."""
+        """Q-learning step for trials with a previous decision (n_prev of them); Q(x_now) for
+        all of idx."""
         assert self.qbank is not None
-        if prev.all():
+        if n_prev == len(idx):
             res = self.qbank.trigger(idx, self.x_prev[idx], self.behaviour[idx], reward, x_now)
             return res.q_now, res.td
         td = np.zeros(len(idx))
         q_now = self.qbank.q_values(idx, x_now)
-        if prev.any():
+        if n_prev:
             p = prev.nonzero()[0]
             ip = idx[p]
             res = self.qbank.trigger(ip, self.x_prev[ip], self.behaviour[ip], reward[p], x_now[p])
             q_now[p], td[p] = res.q_now, res.td
         return q_now, td
 
-    def _learn_rules(self, t: int, idx: np.ndarray, prev: np.ndarray, td: np.ndarray) -> None:
+    def _learn_rules(
+        self, t: int, idx: np.ndarray, prev: np.ndarray, n_prev: int, td: np.ndarray
+    ) -> None:
         """Rule extraction and refinement from the previous decision (spec §7.3)."""
         cog, rules = self.spec.cognitive, self.rules
         assert cog is not None
         assert rules is not None
         if not cog.learning:
             return
-        if prev.all():
+        if n_prev == len(idx):
             ip, td_p = idx, td
-        elif prev.any():
+        elif n_prev:
             sel = prev.nonzero()[0]
             ip, td_p = idx[sel], td[sel]
         else:

@@ -207,6 +207,8 @@ def sense_kernel(
     x: np.ndarray,
     y: np.ndarray,
     a: np.ndarray,
+    bump: np.ndarray,
+    cmd: np.ndarray,
     bitmap: np.ndarray,
     clear_q: np.ndarray,
     skip_q: np.ndarray,
@@ -223,8 +225,12 @@ def sense_kernel(
     light_max: np.ndarray,
     prox_max: np.ndarray,
     visible: np.ndarray,
+    energy: np.ndarray,
+    avail: np.ndarray,
 ) -> None:
-    """Read all 16 sensor values of every robot at its current pose (Michel's InitSensors).
+    """A step's sensing (spec §9.1 steps 1–2) in one compiled call: the sources react to last
+    step's bump (`sources_step`), every robot reads all 16 sensor values at its current pose
+    (Michel's InitSensors), and energy is used and gained (`energy_step`).
 
     prox (N, 8) and light (N, 8) are normalised to [0, 1] as spec §3.4: p = value/1023 and
     ℓ = clip((500 − value)/450, 0, 1). rear_lamp (N, L) is the noiseless normalised light each
@@ -240,6 +246,7 @@ def sense_kernel(
     inv_pix = 1.0 / pix
     floor_noise, steps = int(params[P_PROX_FLOOR]), int(params[P_PROX_NOISE_STEPS])
     L = lamps.shape[0]
+    sources_step(x, y, a, bump, lamps, src, params)
     for i in range(x.shape[0]):
         z = rng[i, STREAM_SIM]  # the stream lives in a register for the robot's 16 draws
         ca, sa = math.cos(a[i]), math.sin(a[i])
@@ -285,6 +292,7 @@ def sense_kernel(
         rng[i, STREAM_SIM] = z
         light_max[i] = light[i].max()  # I_l (spec §3.4, D4)
         prox_max[i] = prox[i].max()  # I_o
+    energy_step(x, y, cmd, rear_lamp, lamps, src, params, energy, avail)
 
 
 @njit(cache=True)
@@ -375,24 +383,29 @@ def motion_kernel(
     px: np.ndarray,
     py: np.ndarray,
     cmd: np.ndarray,
-    rects: np.ndarray,
     params: np.ndarray,
     rng: np.ndarray,
+    rects: np.ndarray,
     target: np.ndarray,
     contact: np.ndarray,
-) -> None:
-    """Michel's SolveEffectors for every robot in free space.
+    near: np.ndarray,
+) -> int:
+    """Michel's SolveEffectors for every robot in free space; returns how many robots are left
+    to pymunk.
 
     Per robot: the noisy step from the wheel speeds cmd (N, 2) = (v_L, v_R) — translation
     (v_R + v_L)·k along the mid-step heading with amplitude noise n1 (x), n2 (y) and rotation
     2k(v_R − v_L)·n3/wheel_base ([SRC]: α += δ; X += …cos α; Y −= …sin α; α += δ, so speed 10 is
     5 mm/step and a full spin 0.2 rad/step). The step is stored in `target` (per step). Robots
     whose travel could bring their edge within contact_margin of an obstacle are only flagged in
-    `contact` and left to pymunk (`sim/physics.py`); the others move here."""
+    `contact` and left to pymunk (`sim/physics.py`); the others move here. `near` (N, 5) holds
+    `nearest_obstacle` at the pose (x, y) in its last two columns, as `after_move_kernel` left
+    it; a pose changed since (a start, a restored checkpoint, a test) is looked up afresh."""
     k, base = params[P_MM_PER_UNIT], params[P_WHEEL_BASE]
     amp, drn = int(params[P_AMP_NOISE_STEPS]), int(params[P_DIR_NOISE_STEPS])
-    radius, margin = params[P_RADIUS], params[P_CONTACT_MARGIN]
+    margin = params[P_CONTACT_MARGIN]
     bump_margin, frontal = params[P_BUMP_MARGIN], params[P_FRONTAL_COS]
+    n_contact = 0
     for i in range(x.shape[0]):
         px[i], py[i] = x[i], y[i]
         n1 = (1000 - amp // 2 + rnd(rng, i, STREAM_SIM, max(amp, 1))) / 1000.0
@@ -404,7 +417,10 @@ def motion_kernel(
         mid = a[i] + 0.5 * w_t
         dx, dy = speed * n1 * math.cos(mid), -speed * n2 * math.sin(mid)
         target[i, 0], target[i, 1], target[i, 2] = dx, dy, w_t
-        gap, ox, oy = nearest_obstacle(x[i], y[i], rects, radius)
+        if near[i, 3] == x[i] and near[i, 4] == y[i]:
+            gap, ox, oy = near[i, 0], near[i, 1], near[i, 2]
+        else:  # the pose was set from outside since the last move
+            gap, ox, oy = nearest_obstacle(x[i], y[i], rects, params[P_RADIUS])
         travel = math.hypot(dx, dy)
         contact[i] = False
         if gap < bump_margin and travel > 0.0 and dx * ox + dy * oy > 0.0:
@@ -414,10 +430,12 @@ def motion_kernel(
                 continue
         # A spin on the spot cannot make a circle touch anything.
         contact[i] = travel > 0.0 and gap - travel <= margin
+        n_contact += contact[i]
         if not contact[i]:
             x[i] += dx
             y[i] += dy
             a[i] += w_t
+    return n_contact
 
 
 @njit(cache=True)
@@ -432,13 +450,14 @@ def after_move_kernel(
     contact: np.ndarray,
     bump: np.ndarray,
     disp: np.ndarray,
-    gap: np.ndarray,
+    near: np.ndarray,
     dirty: np.ndarray,
 ) -> None:
     """BUMP (Michel's collision probes at 30 mm: the edge within bump_margin of an obstacle),
     Michel's push away from an obstacle beside the robot (`PhysicsSpec.side_push_mm`),
-    displacement of the step and the edge gap, after every robot has moved; a pymunk step that
-    ended clear of every wall leaves its space clean (no cached arbiter)."""
+    displacement of the step and `near` (`nearest_obstacle` at the final pose, which the next
+    step's motion reads), after every robot has moved; a pymunk step that ended clear of every
+    wall leaves its space clean (no cached arbiter)."""
     radius, margin, clean = params[P_RADIUS], params[P_BUMP_MARGIN], params[P_CLEAN_GAP]
     push, frontal = params[P_SIDE_PUSH], params[P_FRONTAL_COS]
     for i in range(x.shape[0]):
@@ -451,8 +470,8 @@ def after_move_kernel(
             if abs(c) < frontal:  # beside the robot: [SRC TestCollision] shifted away, turned
                 x[i] -= push * ox / norm
                 y[i] -= push * oy / norm
-                g = nearest_gap(x[i], y[i], rects, radius)
-        gap[i] = g
+                g, ox, oy = nearest_obstacle(x[i], y[i], rects, radius)
+        near[i, 0], near[i, 1], near[i, 2], near[i, 3], near[i, 4] = g, ox, oy, x[i], y[i]
         disp[i] = math.hypot(x[i] - px[i], y[i] - py[i])
         if contact[i] and g > clean:
             dirty[i] = False

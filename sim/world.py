@@ -44,7 +44,9 @@ class BatchWorld:
         self.dirty = np.zeros(n, dtype=np.bool_)
         """(N,) trial i's pymunk space may hold cached arbiters (see `sim/physics.py`)."""
         self.disp = np.zeros(n)
-        self.gap = np.zeros(n)
+        self.near = np.full((n, 5), np.nan)
+        """(N, 5) `kernels.nearest_obstacle` (edge gap, dx, dy) and the pose (x, y) it was found
+        at, left by each move for the next: derived from the poses, so not part of the state."""
         self.src = np.zeros((n, L, 4), dtype=np.int64)
         self.src[:, :, kn.SRC_ON] = 1
         self.src[:, :, kn.SRC_RELEASES] = spec.energy.releases
@@ -90,11 +92,12 @@ class BatchWorld:
         """Sources react to last step's bump, sensors read the current pose, energy is used and
         gained (spec §9.1 steps 1–2)."""
         cw, o = self.cw, self.obs
-        kn.sources_step(self.x, self.y, self.a, self.bump, cw.lamps, self.src, cw.params)
         kn.sense_kernel(
             self.x,
             self.y,
             self.a,
+            self.bump,
+            self.cmd,
             cw.bitmap,
             cw.clear_q,
             cw.probe_skip_q,
@@ -111,15 +114,6 @@ class BatchWorld:
             o.light_intensity,
             o.obstacle,
             self.lamp_visible,
-        )
-        kn.energy_step(
-            self.x,
-            self.y,
-            self.cmd,
-            self.rear_lamp,
-            cw.lamps,
-            self.src,
-            cw.params,
             self.energy,
             o.availability,
         )
@@ -135,20 +129,21 @@ class BatchWorld:
         touch an obstacle through pymunk; then BUMP and displacement."""
         cw = self.cw
         self.cmd[:] = cmd
-        kn.motion_kernel(
+        contacts = kn.motion_kernel(
             self.x,
             self.y,
             self.a,
             self.px,
             self.py,
             self.cmd,
-            cw.rects,
             cw.params,
             self.rng,
+            cw.rects,
             self.target,
             self.contact,
+            self.near,
         )
-        if self.contact.any():
+        if contacts:
             idx = self.contact.nonzero()[0]
             self.contacts.step(idx, self.x, self.y, self.a, self.target, self.dirty)
             self.contact_steps += len(idx)
@@ -163,7 +158,7 @@ class BatchWorld:
             self.contact,
             self.bump,
             self.disp,
-            self.gap,
+            self.near,
             self.dirty,
         )
 

@@ -88,7 +88,7 @@ def test_random_behaviours_never_penetrate_or_leave_the_arena() -> None:
         energy_ok &= bool(((obs.energy >= 0) & (obs.energy <= 1)).all())
         behaviours_kernel(beh, obs.prox, obs.light, q, cmd)
         w.move(cmd)
-        min_gap = min(min_gap, float(w.gap.min()))
+        min_gap = min(min_gap, float(w.near[:, 0].min()))
         assert (w.x > 0).all() and (w.x < spec.width_mm).all()
         assert (w.y > 0).all() and (w.y < spec.height_mm).all()
     assert min_gap > -2.0, f"a robot sank {-min_gap:.2f} mm into a wall"
