@@ -255,27 +255,30 @@ class QBank:
 
     # --- the compiled path (agent.q_kernels) ------------------------------------------------
 
-    def _activate(self, xs: FloatArray, idx: IntArray) -> FloatArray:
-        """The hidden activations' buffer (m, k, B, H + 1) of trials idx at inputs xs: the first
-        layer compiled, exp/tanh by torch in place on a tensor shaped as the torch path's."""
-        shape = (xs.shape[0], idx.shape[0])
-        views = self._act_views.get(shape)
+    def _buffer(self, m: int, k: int) -> tuple[FloatArray, Tensor]:
+        """The hidden activations' buffer (m, k, B, H + 1) and the torch view of it that the
+        activation is applied to, shaped as the torch path's tensor."""
+        views = self._act_views.get((m, k))
         if views is None:  # slicing a tensor costs microseconds: once per shape
-            size = shape[0] * shape[1] * self.n_behaviours * (self.hidden + 1)
-            act = self._act[:size].reshape(*shape, self.n_behaviours, self.hidden + 1)
+            size = m * k * self.n_behaviours * (self.hidden + 1)
+            act = self._act[:size].reshape(m, k, self.n_behaviours, self.hidden + 1)
             views = act, self._act_t[:size]
-            self._act_views[shape] = views
-        act, view = views
-        qk.pre_activation(self._nets, idx, xs, self._sigmoid, act, self._scratch)
+            self._act_views[(m, k)] = views
+        return views
+
+    def _apply(self, view: Tensor) -> None:
+        """exp/tanh by torch, in place: the compiled kernels fill and read the buffer."""
         if self._sigmoid:
             view.exp_()
         else:
             view.tanh_()
-        return act
 
     def _q_values_compiled(self, idx: IntArray, x: FloatArray) -> FloatArray:
         q = np.empty((idx.shape[0], self.n_behaviours))
-        act = self._activate(np.asarray(x, dtype=np.float64)[None], idx)
+        act, view = self._buffer(1, idx.shape[0])
+        xs = np.asarray(x, dtype=np.float64)[None]
+        qk.pre_activation(self._nets, idx, xs, self._sigmoid, act, self._scratch)
+        self._apply(view)
         qk.q_out(self._nets, idx, act, 0, self._sigmoid, q, self._scratch)
         return q
 
@@ -294,11 +297,16 @@ class QBank:
         xs[0], xs[1] = x_prev, x_now
         q = np.empty((2, k, self.n_behaviours))
         td, q_prev = np.empty(k), np.empty(k)
-        act = self._activate(xs, idx)
+        act, view = self._buffer(2, k)
+        qk.pre_activation(self._nets, idx, xs, self._sigmoid, act, self._scratch)
+        self._apply(view)
+        # The TD step, then the first layer at x_now with the updated weights (into the same
+        # buffer, read by then), in one call.
+        nxt, nxt_view = self._buffer(1, k)
         qk.td_update(
             self._nets,
             idx,
-            xs[0],
+            xs,
             np.asarray(a_prev, dtype=np.int64),
             np.asarray(reward, dtype=np.float64),
             act,
@@ -310,11 +318,12 @@ class QBank:
             td,
             q_prev,
             self._scratch,
+            nxt,
         )
         if not spec.learning:
             return TriggerResult(td, q_prev, q[1])
-        act = self._activate(xs[1:], idx)
-        qk.q_out(self._nets, idx, act, 0, self._sigmoid, q[0], self._scratch)
+        self._apply(nxt_view)
+        qk.q_out(self._nets, idx, nxt, 0, self._sigmoid, q[0], self._scratch)
         return TriggerResult(td, q_prev, q[0])
 
 

@@ -105,7 +105,7 @@ def q_out(
 def td_update(
     nets: FloatArray,
     idx: IntArray,
-    x_prev: FloatArray,
+    xs: FloatArray,
     a_prev: IntArray,
     reward: FloatArray,
     act: FloatArray,
@@ -117,10 +117,14 @@ def td_update(
     td: FloatArray,
     q_prev: FloatArray,
     scratch: FloatArray,
+    z_next: FloatArray,
 ) -> None:
-    """`QBank.trigger` steps 1–2 in place on `nets`: Q at x_prev and x_now (act[0], act[1]) with
-    the weights before the update, the TD error, and one SGD step on every net of trials idx
-    (the gradient scaled by η·td on net a_prev, by 0 elsewhere, exactly as the torch path)."""
+    """`QBank.trigger` steps 1–2 in place on `nets`: Q at x_prev and x_now (xs (2, k, ·), act[0],
+    act[1]) with the weights before the update, the TD error, and one SGD step on every net of
+    trials idx (the gradient scaled by η·td on net a_prev, by 0 elsewhere, exactly as the torch
+    path); then, if learning, step 3's first layer at x_now with the new weights into z_next
+    (`pre_activation`; z_next may share act's memory, which is read by then)."""
+    x_prev = xs[0]
     n_in = x_prev.shape[1]
     n_w2 = n_in + 1
     n_b = nets.shape[1]
@@ -150,3 +154,4 @@ def td_update(
                     nets[i, b, u, d] = nets[i, b, u, d] + g_z * x_prev[k, d]
                 nets[i, b, u, n_in] = nets[i, b, u, n_in] + g_z * 1.0
                 nets[i, b, u, n_w2] = w2 + g_w2
+    pre_activation(nets, idx, xs[1:], sigmoid, z_next, scratch)
