@@ -74,6 +74,7 @@ bench: setup
 	$(PY) -m lab.bench_stats
 	@if [ -f scripts/bench_api.py ]; then $(PY) scripts/bench_api.py; fi
 	$(PY) scripts/bench_startup.py
+	.venv/bin/alec bench --protocol
 
 # The paper's Tables 3-5 and Figures 6-11 in the frozen reproduction world (gadanho2003v3, issue 20;
 # the first reproduction, in gadanho2003, stays committed as results/gadanho2003-20x3000000).
@@ -84,7 +85,12 @@ REPRO_STEPS ?= 3000000
 REPRO_JOBS ?= 2
 REPRO_WORLD ?= gadanho2003v3
 REPRO_DIR ?= results/$(REPRO_WORLD)-$(REPRO_TRIALS)x$(REPRO_STEPS)
-REPRO := .venv/bin/alec reproduce --world $(REPRO_WORLD) --out $(REPRO_DIR) --trials $(REPRO_TRIALS) --steps $(REPRO_STEPS)
+# Trials per chunk, the unit that is resumed and the batch one process runs: 100 for the paper's
+# 100 trials, as a batch of 100 runs more trial-steps per CPU second (`alec bench --protocol`:
+# 2 h 21 min on 2 processes, against 3 h 51 min with chunks of 20; lab/bench_protocol.py's
+# PROTOCOL_CHUNK), 20 otherwise, as the committed results were made (part files are named by chunk).
+REPRO_CHUNK ?= $(if $(filter 100,$(REPRO_TRIALS)),100,20)
+REPRO := .venv/bin/alec reproduce --world $(REPRO_WORLD) --out $(REPRO_DIR) --trials $(REPRO_TRIALS) --steps $(REPRO_STEPS) --chunk $(REPRO_CHUNK)
 
 reproduce: setup
 	$(REPRO) --jobs $(REPRO_JOBS)

@@ -66,11 +66,38 @@ def bench(
     controller: Annotated[str, typer.Option(help="Preset to benchmark.")] = "random",
     json_out: Annotated[bool, typer.Option("--json", help="Print as JSON.")] = False,
     seconds: Annotated[float, typer.Option(help="Time budget per measurement.")] = 6.0,
+    protocol: Annotated[
+        bool,
+        typer.Option(
+            "--protocol",
+            help="Instead: extrapolate the paper's protocol (make reproduce REPRO_TRIALS=100) "
+            "from a slice of every controller (lab/bench_protocol.py).",
+        ),
+    ] = False,
+    only: Annotated[
+        str | None,
+        typer.Option(help="With --protocol: comma-separated presets (default: all reproduced)."),
+    ] = None,
+    chunk: Annotated[
+        int | None,
+        typer.Option(help="With --protocol: trials per chunk (default: PROTOCOL_CHUNK)."),
+    ] = None,
+    slice_steps: Annotated[
+        int | None,
+        typer.Option(help="With --protocol: timed steps per controller (default: SLICE_STEPS)."),
+    ] = None,
+    jobs: Annotated[
+        int | None, typer.Option(help="With --protocol: worker processes (default: PROTOCOL_JOBS).")
+    ] = None,
 ) -> None:
-    """Trial-steps per second on one core: batched at N = 1, 100 and 1,000, and naive."""
+    """Trial-steps per second on one core: batched at N = 1, 100 and 1,000, and naive; with
+    --protocol, the paper's whole protocol extrapolated to this machine."""
     from agent.presets import get_preset
     from lab.bench import run_bench
 
+    if protocol:
+        _bench_protocol(reproduce.parse_controllers(only), chunk, slice_steps, jobs, json_out)
+        return
     try:
         get_preset(controller)
     except KeyError as e:
@@ -96,6 +123,33 @@ def bench(
             f"{r['peak_rss_mb']:,.0f}",
         )
     out.print(table)
+
+
+def _bench_protocol(
+    controllers: tuple[str, ...],
+    chunk: int | None,
+    slice_steps: int | None,
+    jobs: int | None,
+    json_out: bool,
+) -> None:
+    from lab import bench_protocol as bp
+
+    given = {"--chunk": chunk, "--slice-steps": slice_steps, "--jobs": jobs}
+    for name, value in given.items():
+        if value is not None and value < 1:
+            fail(f"{name}: must be at least 1")
+    est = bp.run_protocol_bench(
+        controllers,
+        chunk or bp.PROTOCOL_CHUNK,
+        slice_steps or bp.SLICE_STEPS,
+        jobs or bp.PROTOCOL_JOBS,
+        on_rate=lambda c, r: print(f"{c}: {r:,.0f} trial-steps/s", file=sys.stderr, flush=True),
+    )
+    if json_out:
+        sys.stdout.write(json.dumps(est.as_json()) + "\n")
+        return
+    for line in bp.report_lines(est):
+        print(line)
 
 
 for family in (stats, import_, reproduce, verify, serve, live, sweep, calibration, probe):

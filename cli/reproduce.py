@@ -19,7 +19,8 @@ REPRODUCTION_WORLD: Final = DEFAULT_WORLD
 runner; a test checks they agree)."""
 
 
-def _controllers(only: str | None) -> tuple[str, ...]:
+def parse_controllers(only: str | None) -> tuple[str, ...]:
+    """`--only`'s presets, or every controller of the reproduction; bad names exit 2."""
     from lab.reproduce import reproduction_controllers
 
     if only is None:
@@ -42,7 +43,13 @@ def reproduce_cmd(
     steps: Annotated[int, typer.Option(help="Steps per trial (paper: 3,000,000).")] = 3_000_000,
     period: Annotated[int, typer.Option(help="Steps per period (paper: 50,000).")] = 50_000,
     seed: Annotated[int, typer.Option(help="Root seed of every controller's trials.")] = 2003,
-    chunk: Annotated[int, typer.Option(help="Trials per resumable unit of work.")] = 20,
+    chunk: Annotated[
+        int,
+        typer.Option(
+            help="Trials per resumable unit of work, the batch one process runs (make reproduce: "
+            "REPRO_CHUNK, 100 for 100 trials). Parts made with another chunk are not reused."
+        ),
+    ] = 20,
     jobs: Annotated[int, typer.Option(help="Worker processes.")] = 2,
     only: Annotated[
         str | None,
@@ -61,7 +68,7 @@ def reproduce_cmd(
         fail("--jobs: must be at least 1")
     if world not in WORLD_PRESETS:
         fail(f"--world: unknown world {world!r}; known: {', '.join(sorted(WORLD_PRESETS))}")
-    plan = Plan(out, _controllers(only), trials, steps, period, seed, chunk, world)
+    plan = Plan(out, parse_controllers(only), trials, steps, period, seed, chunk, world)
     try:
         plan.experiment(plan.controllers[0])  # validates trials/steps/period once, up front
         if list_only:

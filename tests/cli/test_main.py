@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 from pathlib import Path
 from typing import Any
 
@@ -10,6 +11,7 @@ import pytest
 from typer.testing import CliRunner
 
 from cli.main import app
+from lab.bench_protocol import PROTOCOL_JOBS, estimate, protocol_plan
 
 runner = CliRunner()
 SMALL = ["--trials", "3", "--steps", "2000", "--period", "500", "--seed", "5"]
@@ -156,6 +158,32 @@ def test_bench_json_reports_batched_and_naive(controller: str) -> None:
         ("naive", 1),
     }
     assert all(r["trial_steps_per_s"] > 0 for r in rows)
+
+
+def test_bench_protocol_extrapolates_from_the_rates_it_prints() -> None:
+    """A tiny slice: the rows, then the estimate line recomputed from the printed rates."""
+    controllers = ("random", "ebii")
+    chunk, slice_steps = 2, 200
+    sizes = ["--chunk", str(chunk), "--slice-steps", str(slice_steps)]
+    res = runner.invoke(app, ["bench", "--protocol", "--only", ",".join(controllers), *sizes])
+    assert res.exit_code == 0, res.output
+    lines = res.stdout.splitlines()
+    rows = {w[0]: w for ln in lines if (w := ln.split()) and w[0] in controllers}
+    assert list(rows) == list(controllers)  # one row each, in the reproduction's order
+    rates = {c: float(rows[c][1].replace(",", "")) for c in controllers}
+    assert sum(float(rows[c][-1].rstrip("%")) for c in controllers) == pytest.approx(100, abs=0.2)
+    est = estimate(protocol_plan(controllers, chunk), rates, PROTOCOL_JOBS, slice_steps)
+    last = re.fullmatch(
+        r"paper protocol: (\d+) h (\d\d) min on this machine \(2 cores\)", lines[-1]
+    )
+    assert last, lines[-1]
+    assert abs(int(last[1]) * 60 + int(last[2]) - est.wall_s / 60) <= 1
+
+
+def test_bench_protocol_refuses_a_zero_chunk() -> None:
+    res = runner.invoke(app, ["bench", "--protocol", "--chunk", "0"])
+    assert res.exit_code == 2
+    assert "--chunk" in res.stderr
 
 
 def test_module_entry_point_runs_the_cli() -> None:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import gzip
 import json
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -51,25 +52,49 @@ def test_chunked_parallel_run_equals_one_batch(tmp_path: Path) -> None:
         assert merged["end_states"] == whole["end_states"]
 
 
+def rerun(p: Plan) -> list[str]:
+    """What a second `reproduce` of `p` says it does."""
+    lines: list[str] = []
+    reproduce(p, jobs=1, echo=lines.append)
+    return lines
+
+
+def assert_same_numbers(before: dict[str, Any], path: Path) -> None:
+    """The results file at `path` says what `before` said (all but the throughput)."""
+    after = read_json(path)
+    assert after.pop("trial_steps_per_s") > 0 and before.pop("trial_steps_per_s") > 0
+    assert after == before
+
+
 def test_resume_runs_only_what_is_missing(tmp_path: Path) -> None:
     p = plan(tmp_path)
     reproduce(p, jobs=1, echo=lambda _: None)
     before = read_json(p.final_path("alec-ii"))
     p.final_path("alec-ii").unlink()
     p.part_path("alec-ii", 2, 4).unlink()
-    lines: list[str] = []
-    reproduce(p, jobs=1, echo=lines.append)
+    lines = rerun(p)
     assert lines[0] == "1 chunk(s) to run of 2 controller(s)"
     assert lines[1].startswith("alec-ii: trials 2-3 done")
-    after = read_json(p.final_path("alec-ii"))
-    assert after.pop("trial_steps_per_s") > 0 and before.pop("trial_steps_per_s") > 0
-    assert after == before
+    assert_same_numbers(before, p.final_path("alec-ii"))
 
-    lines.clear()
     p.final_path("random").unlink()  # parts complete, merge lost: merged again, nothing run
-    reproduce(p, jobs=1, echo=lines.append)
-    assert lines == ["0 chunk(s) to run of 2 controller(s)"]
+    assert rerun(p) == ["0 chunk(s) to run of 2 controller(s)"]
     assert p.final_path("random").exists()
+
+
+def test_another_chunk_leaves_finished_results_and_reruns_the_rest_alike(tmp_path: Path) -> None:
+    """`make reproduce` with another REPRO_CHUNK: finished controllers stay done; an unfinished
+    one runs again in the new chunks (the old chunking's parts are not reused), same numbers."""
+    p = plan(tmp_path)
+    reproduce(p, jobs=1, echo=lambda _: None)
+    before = read_json(p.final_path("alec-ii"))
+    bigger = replace(p, chunk=4)
+    assert rerun(bigger) == ["0 chunk(s) to run of 2 controller(s)"]
+    p.final_path("alec-ii").unlink()
+    lines = rerun(bigger)
+    assert lines[0] == "1 chunk(s) to run of 2 controller(s)"
+    assert lines[1].startswith("alec-ii: trials 0-3 done")
+    assert_same_numbers(before, p.final_path("alec-ii"))
 
 
 def test_results_of_another_spec_are_refused_not_mixed(tmp_path: Path) -> None:
