@@ -68,9 +68,7 @@ pytest:
 test: setup setup-system lint typecheck imports pytest
 
 bench: setup
-	.venv/bin/alec bench --controller random
-	.venv/bin/alec bench --controller ebii
-	.venv/bin/alec bench --controller alec-ii
+	.venv/bin/alec bench --targets
 	$(PY) -m lab.bench_stats
 	@if [ -f scripts/bench_api.py ]; then $(PY) scripts/bench_api.py; fi
 	$(PY) scripts/bench_startup.py

@@ -41,6 +41,18 @@ def _random_choice(rng: np.ndarray, idx: np.ndarray, n: int, out: np.ndarray) ->
 
 
 @njit(cache=True)
+def _accumulate(phi: np.ndarray, trigger: np.ndarray, phi_sum: np.ndarray, idx: np.ndarray) -> int:
+    """φ summed since each trial's last decision; idx[:n] the n trials triggering now."""
+    n = 0
+    for i in range(phi.shape[0]):
+        phi_sum[i] += phi[i]
+        if trigger[i]:
+            idx[n] = i
+            n += 1
+    return n
+
+
+@njit(cache=True)
 def _select_and_commit(
     idx: np.ndarray,
     q_now: np.ndarray,
@@ -88,18 +100,26 @@ def _begin_decisions(
     x_now: np.ndarray,
     prev: np.ndarray,
     reward: np.ndarray,
+    x_prev: np.ndarray,
+    behaviour: np.ndarray,
+    x_last: np.ndarray,
+    a_last: np.ndarray,
 ) -> int:
     """The bookkeeping of trials idx triggering at step t, before any learning: count the
     trigger, their six state inputs (spec §3.4, INPUTS order), which have a previous decision
     to learn from, and the reward of the RL step ending now (`QNetSpec.reward`: this step's φ,
     or the mean φ over the steps the behaviour ran, this one included), which resets the
-    interval sums. Returns how many have a previous decision."""
+    interval sums; and the previous decision, x_last (k, 6) and a_last (k,), gathered from
+    x_prev and behaviour. Returns how many have a previous decision."""
     _inputs(idx, value, light, obstacle, avail, x_now)
     n_prev = 0
     for j in range(idx.shape[0]):
         i = idx[j]
         triggers[i] += 1
         prev[j] = decided[i]
+        a_last[j] = behaviour[i]
+        for d in range(x_prev.shape[1]):
+            x_last[j, d] = x_prev[i, d]
         n_prev += decided[i]
         reward[j] = phi_sum[i] / max(t - decided_at[i], 1) if interval_reward else phi[i]
         phi_sum[i] = 0.0
@@ -211,6 +231,8 @@ class BatchController:
         self.cmd = np.zeros((n, 2))
         self._row = np.zeros(N_BEHAVIOURS)
         """Scratch: one trial's Q + rule bonus at selection."""
+        self._idx = np.zeros(n, dtype=np.int64)
+        """Scratch: the trials that trigger at this step (`_accumulate`)."""
 
     def since_trigger(self, t: int) -> np.ndarray:
         """(N,) steps from the last trigger step to step t."""
@@ -252,7 +274,7 @@ class BatchController:
                 obs.availability,
                 self.out,
             )
-        self.phi_sum += self.out.phi
+        n_trig = _accumulate(self.out.phi, self.out.trigger, self.phi_sum, self._idx)
         # 2. decide for the trials that hit a trigger step (a script decides at every step)
         if self.spec.selector == "scripted":
             self.triggers += self.out.trigger
@@ -267,8 +289,8 @@ class BatchController:
                 obs.availability,
                 self.behaviour,
             )
-        elif self.out.trigger.any():
-            self._decide(t, self.out.trigger.nonzero()[0], obs)
+        elif n_trig:
+            self._decide(t, self._idx[:n_trig], obs)
         # 3. act: the running behaviour maps sensors to wheel speeds
         behaviours_kernel(self.behaviour, obs.prox, obs.light, self.bq, self.cmd)
         return self.cmd
@@ -285,6 +307,7 @@ class BatchController:
         assert qnet is not None
         k = len(idx)
         x_now, prev, reward = np.empty((k, N_INPUTS)), np.empty(k, dtype=np.bool_), np.empty(k)
+        x_last, a_last = np.empty((k, N_INPUTS)), np.empty(k, dtype=np.int64)
         n_prev = _begin_decisions(
             idx,
             t,
@@ -301,11 +324,16 @@ class BatchController:
             x_now,
             prev,
             reward,
+            self.x_prev,
+            self.behaviour,
+            x_last,
+            a_last,
         )
-        q_now, td = self._learn_q(idx, prev, n_prev, x_now, reward)
+        last = (x_last, a_last)
+        q_now, td = self._learn_q(idx, prev, n_prev, x_now, reward, last)
         bonus = np.zeros((k, N_BEHAVIOURS))
         if self.rules is not None:
-            self._learn_rules(t, idx, prev, n_prev, td)
+            self._learn_rules(t, idx, prev, n_prev, td, last)
             self.rules.add_bonus(idx, x_now, bonus)
         _select_and_commit(
             idx,
@@ -323,25 +351,38 @@ class BatchController:
         )
 
     def _learn_q(
-        self, idx: np.ndarray, prev: np.ndarray, n_prev: int, x_now: np.ndarray, reward: np.ndarray
+        self,
+        idx: np.ndarray,
+        prev: np.ndarray,
+        n_prev: int,
+        x_now: np.ndarray,
+        reward: np.ndarray,
+        last: tuple[np.ndarray, np.ndarray],
     ) -> tuple[np.ndarray, np.ndarray]:
-        """Q-learning step for trials with a previous decision (n_prev of them); Q(x_now) for
-        all of idx."""
+        """Q-learning step for trials with a previous decision (n_prev of them, `last` their
+        state and behaviour); Q(x_now) for all of idx."""
         assert self.qbank is not None
+        x_last, a_last = last
         if n_prev == len(idx):
-            res = self.qbank.trigger(idx, self.x_prev[idx], self.behaviour[idx], reward, x_now)
+            res = self.qbank.trigger(idx, x_last, a_last, reward, x_now)
             return res.q_now, res.td
         td = np.zeros(len(idx))
         q_now = self.qbank.q_values(idx, x_now)
         if n_prev:
             p = prev.nonzero()[0]
             ip = idx[p]
-            res = self.qbank.trigger(ip, self.x_prev[ip], self.behaviour[ip], reward[p], x_now[p])
+            res = self.qbank.trigger(ip, x_last[p], a_last[p], reward[p], x_now[p])
             q_now[p], td[p] = res.q_now, res.td
         return q_now, td
 
     def _learn_rules(
-        self, t: int, idx: np.ndarray, prev: np.ndarray, n_prev: int, td: np.ndarray
+        self,
+        t: int,
+        idx: np.ndarray,
+        prev: np.ndarray,
+        n_prev: int,
+        td: np.ndarray,
+        last: tuple[np.ndarray, np.ndarray],
     ) -> None:
         """Rule extraction and refinement from the previous decision (spec §7.3)."""
         cog, rules = self.spec.cognitive, self.rules
@@ -349,11 +390,12 @@ class BatchController:
         assert rules is not None
         if not cog.learning:
             return
+        x_last, a_last = last
         if n_prev == len(idx):
             ip, td_p = idx, td
         elif n_prev:
             sel = prev.nonzero()[0]
-            ip, td_p = idx[sel], td[sel]
+            ip, td_p, x_last, a_last = idx[sel], td[sel], x_last[sel], a_last[sel]
         else:
             return
         positive = None
@@ -365,7 +407,7 @@ class BatchController:
             success = self.out.positive_since[ip]
         else:
             success = self.out.positive[ip]
-        rules.learn(ip, self.x_prev[ip], self.behaviour[ip], success, t, positive)
+        rules.learn(ip, x_last, a_last, success, t, positive)
 
     # --- checkpoints --------------------------------------------------------------------------
 

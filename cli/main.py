@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import json
 import sys
-from typing import Annotated
+from typing import Annotated, Any
 
 import typer
 from rich.console import Console
@@ -89,6 +89,14 @@ def bench(
     jobs: Annotated[
         int | None, typer.Option(help="With --protocol: worker processes (default: PROTOCOL_JOBS).")
     ] = None,
+    targets: Annotated[
+        bool,
+        typer.Option(
+            "--targets",
+            help="Instead: random, ebii and alec-ii in one process, then each throughput target "
+            "of issue 16 with its measured value (lab/bench_targets.py).",
+        ),
+    ] = False,
 ) -> None:
     """Trial-steps per second on one core: batched at N = 1, 100 and 1,000, and naive; with
     --protocol, the paper's whole protocol extrapolated to this machine."""
@@ -98,6 +106,9 @@ def bench(
     if protocol:
         _bench_protocol(reproduce.parse_controllers(only), chunk, slice_steps, jobs, json_out)
         return
+    if targets:
+        _bench_targets(seconds, json_out)
+        return
     try:
         get_preset(controller)
     except KeyError as e:
@@ -106,6 +117,35 @@ def bench(
     if json_out:
         sys.stdout.write(json.dumps({"results": results}) + "\n")
         return
+    out.print(_bench_table(controller, results))
+
+
+def _bench_targets(seconds: float, json_out: bool) -> None:
+    from lab.bench import run_bench
+    from lab.bench_targets import CONTROLLERS
+    from lab.bench_targets import targets as check
+
+    results = {}
+    for c in CONTROLLERS:
+        results[c] = run_bench(c, seconds)
+        if not json_out:
+            out.print(_bench_table(c, results[c]))
+    found = check(results)
+    if json_out:
+        rows = [{**vars(t), "met": t.met} for t in found]
+        sys.stdout.write(json.dumps({"results": results, "targets": rows}) + "\n")
+        return
+    table = Table(title="issue 16's throughput targets (one process, ratios from this run)")
+    for col in ("target", "measured", "bound", "met"):
+        table.add_column(col, justify="right")
+    for t in found:
+        bound = "<" if t.unit == "MB" else "≥"
+        value = f"{t.measured:,.0f}" if t.measured >= 1000 else f"{t.measured:.2f}"
+        table.add_row(t.name, value, f"{bound} {t.bound:,.6g} {t.unit}", "yes" if t.met else "NO")
+    out.print(table)
+
+
+def _bench_table(controller: str, results: list[dict[str, Any]]) -> Table:
     table = Table(title=f"alec bench --controller {controller}")
     for col in ("mode", "trials", "trial-steps/s", "× naive", "× batched N=1", "peak RSS MB"):
         table.add_column(col, justify="right")
@@ -122,7 +162,7 @@ def bench(
             f"{r['trial_steps_per_s'] / one:.1f}" if r["mode"] == "batched" else "",
             f"{r['peak_rss_mb']:,.0f}",
         )
-    out.print(table)
+    return table
 
 
 def _bench_protocol(

@@ -1,9 +1,10 @@
 """`alec bench`: trial-steps per second on one core, batched versus the naive reference.
 
-All modes run in one process, one after the other, so the ratio is robust to a noisy machine:
-batched at N = 1, N = 100 and N = 1,000 (`lab.runner.Batch`, the production path; each row also
-reports the process's peak RSS so far, so the N = 1,000 row bounds that batch's memory) and the
-naive reference —
+All modes run in one process, so the ratio is robust to a noisy machine:
+batched at N = 1, N = 100 and N = 1,000 (`lab.runner.Batch`, the production path) and the naive
+reference, all set up first and then timed in turns (`ROUNDS`), so that a drift of the machine's
+speed slows them alike; each row reports the process's peak RSS with every batch alive, which
+bounds the N = 1,000 batch's memory. The naive reference is
 one trial at a time in plain Python (`sim/naive.py`: a pymunk Space stepped every step, one
 `segment_query_first` per ray) with the scalar goal system, a per-trial `torch.nn.Module` per
 behaviour with autograd at each trigger, and the scalar rule system.
@@ -11,9 +12,12 @@ behaviour with autograd at each trigger, and the scalar rule system.
 
 from __future__ import annotations
 
+import gc
 import os
 import resource
+import statistics
 import time
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -32,8 +36,16 @@ WARMUP_STEPS = 300
 """Steps run before timing (numba kernels load from their cache on first call)."""
 
 
-def _timed(step: Any, budget_s: float, chunk: int) -> tuple[int, float]:
-    """Call step(chunk) until budget_s of CPU time has passed; returns (steps, CPU seconds).
+ROUNDS = 6
+"""Each measurement is split into this many slices, taken in turn with the other modes' (round
+robin), and reported as the median slice: a machine whose speed drifts (a noisy neighbour on the
+host) then slows every mode alike, so the ratios of one run stay honest."""
+
+Stepper = Callable[[int], None]
+
+
+def _timed(step: Stepper, budget_s: float, chunk: int) -> float:
+    """Call step(chunk) until budget_s of CPU time has passed; returns steps per CPU second.
 
     CPU time of this (single-threaded) process is the one-core cost, whatever else the machine
     is doing; wall time on a shared 2-core machine would mostly measure the neighbours."""
@@ -41,10 +53,11 @@ def _timed(step: Any, budget_s: float, chunk: int) -> tuple[int, float]:
     while time.process_time() - started < budget_s:
         step(chunk)
         steps += chunk
-    return steps, time.process_time() - started
+    return steps / (time.process_time() - started)
 
 
-def bench_batched(ctrl: ControllerSpec, trials: int, budget_s: float) -> float:
+def batched_stepper(ctrl: ControllerSpec, trials: int) -> tuple[Stepper, int]:
+    """A warmed-up batch of `trials` (the production path) and its steps per call."""
     exp = ExperimentSpec(controller=ctrl, trials=trials, steps=10_000_000, period=10_000_000)
     batch = Batch(exp, range(trials))
     warmup = WARMUP_STEPS if trials <= 100 else WARMUP_STEPS // 6  # kernels are loaded by now
@@ -55,8 +68,7 @@ def bench_batched(ctrl: ControllerSpec, trials: int, budget_s: float) -> float:
         batch.run_steps(t[0], n)
         t[0] += n
 
-    steps, secs = _timed(step, budget_s, 500 if trials <= 100 else 50)
-    return steps * trials / secs
+    return step, 500 if trials <= 100 else 50
 
 
 class NaiveController:
@@ -127,7 +139,8 @@ class NaiveController:
         self.x_prev, self.decided = x_now, True
 
 
-def bench_naive(ctrl: ControllerSpec, budget_s: float) -> float:
+def naive_stepper(ctrl: ControllerSpec) -> tuple[Stepper, int]:
+    """One warmed-up trial of the naive reference and its steps per call."""
     exp = ExperimentSpec(controller=ctrl, trials=1, steps=1_000_000, period=1_000_000)
     seed = trial_seed(0, 0)
     trial, agent = NaiveTrial(exp.world, seed), NaiveController(ctrl, seed)
@@ -143,34 +156,48 @@ def bench_naive(ctrl: ControllerSpec, budget_s: float) -> float:
             clock[0] += 1
 
     step(WARMUP_STEPS)
-    steps, secs = _timed(step, budget_s, 200)
-    return steps / secs
+    return step, 200
+
+
+MODES: tuple[tuple[str, int, float], ...] = (
+    ("batched", 1, 0.5),
+    ("batched", 100, 1.0),
+    ("batched", 1000, 1.0),
+    ("naive", 1, 1.0),
+)
+"""(mode, trials, share of the time budget) of `run_bench`'s rows, in order."""
 
 
 def run_bench(controller: str, budget_s: float = 6.0) -> list[dict[str, Any]]:
-    """The three measurements; each row also carries the peak RSS so far (MB)."""
+    """The measurements of `MODES`, each `budget_s` × its share of CPU time in `ROUNDS` slices
+    taken round robin; each row also carries the peak RSS once every mode is set up (MB)."""
     os.environ.setdefault("OMP_NUM_THREADS", "1")
     ctrl = get_preset(controller)
     if ctrl.qnet is not None:
         import torch
 
         torch.set_num_threads(1)
-    rows = []
-    for mode, trials, fn in (
-        ("batched", 1, lambda: bench_batched(ctrl, 1, budget_s / 2)),
-        ("batched", 100, lambda: bench_batched(ctrl, 100, budget_s)),
-        ("batched", 1000, lambda: bench_batched(ctrl, 1000, budget_s)),
-        ("naive", 1, lambda: bench_naive(ctrl, budget_s)),
-    ):
-        sps = fn()
-        rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
-        rows.append(
-            {
-                "controller": controller,
-                "mode": mode,
-                "trials": trials,
-                "trial_steps_per_s": sps,
-                "peak_rss_mb": rss,
-            }
-        )
-    return rows
+    steppers = [
+        naive_stepper(ctrl) if mode == "naive" else batched_stepper(ctrl, trials)
+        for mode, trials, _ in MODES
+    ]
+    # The other modes' objects (a thousand pymunk spaces) would otherwise lengthen every garbage
+    # collection of the one being timed, a cost production, with one batch alive, never pays.
+    gc.collect()
+    gc.freeze()
+    rates: list[list[float]] = [[] for _ in MODES]
+    for _ in range(ROUNDS):
+        for k, ((_, trials, share), (step, chunk)) in enumerate(zip(MODES, steppers, strict=True)):
+            rates[k].append(trials * _timed(step, budget_s * share / ROUNDS, chunk))
+    gc.unfreeze()
+    rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    return [
+        {
+            "controller": controller,
+            "mode": mode,
+            "trials": trials,
+            "trial_steps_per_s": statistics.median(rates[k]),
+            "peak_rss_mb": rss,
+        }
+        for k, (mode, trials, _) in enumerate(MODES)
+    ]

@@ -160,6 +160,28 @@ def test_bench_json_reports_batched_and_naive(controller: str) -> None:
     assert all(r["trial_steps_per_s"] > 0 for r in rows)
 
 
+def test_bench_targets_judge_the_rates_of_the_same_run() -> None:
+    """--targets measures the three controllers in one process; each target's value is the one
+    its rows give (made up for no timing: read back from the same JSON)."""
+    res = runner.invoke(app, ["bench", "--targets", "--json", "--seconds", "0.1"])
+    assert res.exit_code == 0, res.output
+    doc = json.loads(res.stdout)
+    assert set(doc["results"]) == {"random", "ebii", "alec-ii"}
+    rate = {
+        (c, r["mode"], r["trials"]): r["trial_steps_per_s"]
+        for c, rows in doc["results"].items()
+        for r in rows
+    }
+    got = {t["name"]: t for t in doc["targets"]}
+    ebii = got["ebii × naive"]
+    assert ebii["measured"] == pytest.approx(
+        rate[("ebii", "batched", 100)] / rate[("ebii", "naive", 1)]
+    )
+    assert ebii["met"] == (ebii["measured"] >= 100.0)
+    share = rate[("alec-ii", "batched", 100)] / rate[("random", "batched", 100)]
+    assert got["alec-ii ÷ random at N = 100"]["measured"] == pytest.approx(share)
+
+
 def test_bench_protocol_extrapolates_from_the_rates_it_prints() -> None:
     """A tiny slice: the rows, then the estimate line recomputed from the printed rates."""
     controllers = ("random", "ebii")
