@@ -153,9 +153,21 @@ def test_delete_a_running_experiment(long_api: Api, executor: LocalExecutor) -> 
 KILL = {"preset": "alec-ii", "trials": 2, "steps": 30_000, "period": 1000, "seed": 11}
 
 
+def wait_every_trial(api: Api, exp_id: object, periods: int, timeout: float = 120) -> None:
+    """Until every trial has stored `periods` periods: whichever worker is killed then, its
+    trial has checkpoints to resume from (the experiment's progress alone can be one trial's)."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        trials = api.client.get(f"/api/experiments/{exp_id}/trials").json()["data"]
+        if trials and min(t["periods_done"] for t in trials) >= periods:
+            return
+        time.sleep(0.02)
+    raise AssertionError(f"not every trial reached {periods} periods")
+
+
 def test_sigkilled_worker_resumes_from_checkpoints(long_api: Api, executor: LocalExecutor) -> None:
     exp = long_api.create(KILL)
-    wait_progress(long_api, exp["id"], 0.2)
+    wait_every_trial(long_api, exp["id"], 6)
     victim = executor.busy_pids()[0]
     os.kill(victim, signal.SIGKILL)
     done = long_api.wait(exp["id"], timeout=180)
@@ -168,7 +180,7 @@ def test_sigkilled_worker_resumes_from_checkpoints(long_api: Api, executor: Loca
     metrics = long_api.client.get("/metrics").text
     assert "alec_batches_retried_total 1" in metrics
     resumed = int(re.search(r"^alec_periods_resumed_total (\d+)$", metrics, re.M)[1])  # type: ignore[index]
-    assert resumed >= 3  # the retry started from a checkpoint (killed at >= 20 % of 30)
+    assert resumed >= 3  # the retry started from a checkpoint (killed after >= 6 of 30 periods)
 
 
 def test_a_trial_fails_after_max_attempts(
