@@ -178,7 +178,7 @@ def bench_overhead(preset: str, trials: int, steps: int, period: int, reps: int)
         executor = LocalExecutor(workers=1, niceness=0)  # as `alone`: the same priority
         services = Services(settings, executor=executor)
         app = create_app(settings, services=services)
-        with TestClient(app) as client:
+        with TestClient(app, base_url="http://127.0.0.1") as client:  # a loopback Host
             token = new_token()
             services.store.add_token(hash_token(token), "submit")
             h = {"Authorization": f"Bearer {token}"}
@@ -189,6 +189,7 @@ def bench_overhead(preset: str, trials: int, steps: int, period: int, reps: int)
             def dispatched(n_steps: int) -> tuple[float, float, float]:
                 before = (counters.store_seconds, counters.worker_seconds)
                 r = client.post("/api/experiments", json={**body, "steps": n_steps}, headers=h)
+                assert r.status_code == 201, r.text
                 exp_id = r.json()["id"]
                 while True:  # poll slowly: the span comes from the stored timestamps
                     rec = services.store.get_experiment(exp_id)
