@@ -20,6 +20,7 @@ ROOT = Path(__file__).resolve().parents[2]
 BASE = {
     "numpy",
     "numba",
+    "llvmlite",  # sim.chipmunk builds its Chipmunk calls with it
     "pymunk",
     "torch",
     "pydantic",
