@@ -16,6 +16,7 @@ native path only if every pose agrees bit for bit; anywhere else the cffi loop s
 from __future__ import annotations
 
 import ctypes
+import functools
 import platform
 import sys
 from typing import Any
@@ -62,13 +63,17 @@ _ABIS = {("Linux", "x86_64"), ("Linux", "aarch64"), ("Darwin", "x86_64"), ("Darw
 """Platforms whose C ABI passes and returns a struct of two doubles as two doubles."""
 
 
+@functools.cache
 def addresses() -> np.ndarray:
-    """(len(FUNCTIONS),) uint64 addresses of the functions in pymunk's Chipmunk library."""
+    """(len(FUNCTIONS),) uint64 addresses of the functions in pymunk's Chipmunk library, looked
+    up once per process (read-only: every solver shares the array)."""
     lib = ctypes.CDLL(_chipmunk.__file__)
-    return np.array(
+    fns = np.array(
         [ctypes.cast(getattr(lib, name), ctypes.c_void_p).value for name in FUNCTIONS],
         dtype=np.uint64,
     )
+    fns.flags.writeable = False
+    return fns
 
 
 def pointer(cdata: Any) -> int:

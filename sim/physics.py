@@ -18,15 +18,14 @@ would move with an uncorrected velocity before any contact is solved.
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 import pymunk
 from pymunk._chipmunk import lib as _cp
 
 from sim import chipmunk
 from sim.spec import WorldSpec
-
-_NATIVE_OK: list[bool] = []
-"""Once per process: may contact steps call Chipmunk from numba (`sim.chipmunk`)?"""
 
 
 class ContactSolver:
@@ -161,14 +160,13 @@ class ContactSolver:
             dirty[i] = True  # until the after-move pass finds the body clear of every wall
 
 
+@functools.cache
 def native_calls_ok() -> bool:
     """May contact steps call Chipmunk from numba? Only on an ABI whose struct passing
     `sim.chipmunk` declares, and only if a few hundred contact steps of both paths from the same
     random poses (robots overlapping walls, pushed out by the solver) agree bit for bit; checked
     once per process."""
-    if not _NATIVE_OK:
-        _NATIVE_OK.append(chipmunk.abi_supported() and _paths_agree())
-    return _NATIVE_OK[0]
+    return chipmunk.abi_supported() and _paths_agree()
 
 
 def _paths_agree(trials: int = 12, steps: int = 25) -> bool:

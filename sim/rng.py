@@ -50,8 +50,9 @@ def rnd_local(z: np.uint64, x: int) -> tuple[np.uint64, int]:
 @njit(cache=True, inline="always")
 def rnd(state: np.ndarray, i: int, s: int, x: int) -> int:
     """Michel's Rnd(x): uniform integer in [0, x) from 15 random bits."""
-    r15 = int(next_u64(state, i, s) >> uint64(49))
-    return (r15 * x) >> 15
+    z, value = rnd_local(state[i, s], x)
+    state[i, s] = z
+    return value
 
 
 @njit(cache=True, inline="always")
