@@ -78,9 +78,16 @@ try {
     await page.getByRole("tab", { name: "Rules" }).first().click();
     const rules = page.locator("#alec-live-rules").first();
     await rules.waitFor({ timeout: timeoutMs });
-    result.rules = Number((await rules.getAttribute("data-rules")) ?? "-1");
-    result.ruleRows = await page.locator("tr.alec-rule").count();
-    result.matching = await page.locator('tr.alec-rule[data-matches="true"]').count();
+    // The replay keeps running and re-renders the table: a count read between two equal
+    // readings of data-rules belongs to one rendering (a few tries while the table changes).
+    const count = async () => Number((await rules.getAttribute("data-rules")) ?? "-1");
+    for (let tries = 0; tries < 10; tries++) {
+      const before = await count();
+      result.ruleRows = await page.locator("tr.alec-rule").count();
+      result.matching = await page.locator('tr.alec-rule[data-matches="true"]').count();
+      result.rules = await count();
+      if (result.rules === before) break;
+    }
     if (screenshot) await page.screenshot({ path: screenshot.replace(/\.png$/, "-rules.png") });
   }
 } catch (e) {
