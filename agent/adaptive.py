@@ -18,6 +18,7 @@ Two torch details matter for batch invariance (both checked by the tests):
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -331,17 +332,33 @@ _CHECKED: dict[tuple[object, ...], bool] = {}
 
 
 def compiled_path_ok(spec: QNetSpec, n_inputs: int = 6, n_behaviours: int = 3) -> bool:
-    """May `QBank` use `agent.q_kernels`? Only where its summation order is known to be ATen's
-    (the AVX2 kernels, rows shorter than 16) and a run of both paths on random nets, inputs and
-    batch sizes agrees bit for bit; checked once per process and net shape."""
+    """May `QBank` use `agent.q_kernels`? Only for rows shorter than 16, where this torch's row
+    sums are checked to be `q_kernels._row_sum`'s order, and where a run of both paths on random
+    nets, inputs and batch sizes agrees bit for bit; checked once per process and net shape."""
     key = (spec.hidden, spec.activation, spec.learning, n_inputs, n_behaviours)
     if key not in _CHECKED:
         _CHECKED[key] = (
-            torch.backends.cpu.get_cpu_capability() == "AVX2"
-            and max(n_inputs, spec.hidden) + 1 <= qk.MAX_ROW
+            max(n_inputs, spec.hidden) + 1 <= qk.MAX_ROW
+            and row_sums_in_kernel_order()
             and _paths_agree(spec, n_inputs, n_behaviours)
         )
     return _CHECKED[key]
+
+
+@functools.cache
+def row_sums_in_kernel_order(rows: int = 64) -> bool:
+    """Does `Tensor.sum(-1)` over contiguous float64 rows of every length up to `MAX_ROW` add in
+    `q_kernels._row_sum`'s order here? ATen's AVX2 inner sum does; torch 2.13 on an AVX512 CPU
+    dispatches the same AVX2 sum kernel (an AVX512 one, 8 lanes, would add in another order and
+    differ in about half the last bits), and other builds may not: checked, not assumed, on
+    values spread over many magnitudes and signs so that a different order shows."""
+    for n in range(1, qk.MAX_ROW + 1):
+        v = order_probe_rows(n, rows)
+        got = torch.from_numpy(v).sum(-1).numpy()
+        want = np.array([qk.row_sum(row, n) for row in v])
+        if not np.array_equal(got.view(np.uint64), want.view(np.uint64)):
+            return False
+    return True
 
 
 def _paths_agree(spec: QNetSpec, n_inputs: int, n_behaviours: int, rounds: int = 40) -> bool:
@@ -363,6 +380,13 @@ def _paths_agree(spec: QNetSpec, n_inputs: int, n_behaviours: int, rounds: int =
         if not (same and torch.equal(ref.packed, fast.packed)):
             return False
     return True
+
+
+def order_probe_rows(n: int, rows: int) -> FloatArray:
+    """(rows, n) values of both signs over 60 binary orders of magnitude: regrouping a sum of
+    them changes its last bits often (the tests check that another order would show)."""
+    rng = np.random.default_rng(1600 + n)
+    return rng.standard_normal((rows, n)) * np.exp2(rng.integers(-30, 30, (rows, n)))
 
 
 # --- Boltzmann–Gibbs selection -----------------------------------------------------------------

@@ -7,14 +7,14 @@ reproduce it bit for bit, op for op, on the packed layout (N, B, H + 1, n_inputs
 - elementwise products, sums and differences are single IEEE operations, rounded as torch
   rounds them (numba compiles without fast-math, so nothing is fused or reassociated);
 - every `Tensor.sum(-1)` over a contiguous row of n < 16 float64 is ATen's AVX2 inner sum
-  (`vectorized_inner_sum` in SumKernel.cpp): four lanes over the first 4·⌊n/4⌋ elements, the
-  tail summed from 0, then the four lanes added to it (`_row_sum`);
+  (`vectorized_inner_sum` in SumKernel.cpp, dispatched on AVX512 CPUs too): four lanes over the
+  first 4·⌊n/4⌋ elements, the tail summed from 0, then the four lanes added to it (`_row_sum`);
 - the activation's `exp`/`tanh` is still torch's own kernel, applied by the caller to the
   buffer these kernels fill, laid out exactly as the torch path's tensor.
 
 Whether this holds is checked, not assumed: `QBank` runs both paths on random nets once per
 process and shape (`agent.adaptive.compiled_path_ok`) and uses these kernels only when they agree
-bit for bit; otherwise (another CPU capability, a wider net) it keeps the torch path.
+bit for bit; otherwise (a torch that sums in another order, a wider net) it keeps the torch path.
 """
 
 from __future__ import annotations
@@ -48,6 +48,12 @@ def _row_sum(v: FloatArray, n: int) -> float:
     for k in range(4 * nv, n):
         tail += v[k]
     return (((tail + l0) + l1) + l2) + l3
+
+
+@njit(cache=True)
+def row_sum(v: FloatArray, n: int) -> float:
+    """`_row_sum` callable from Python (`agent.adaptive.row_sums_in_kernel_order` checks it)."""
+    return _row_sum(v, n)
 
 
 @njit(cache=True)

@@ -13,6 +13,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy import stats
 
+from agent import q_kernels as qk
 from agent.adaptive import (
     PARAM_NAMES,
     NaiveQAgent,
@@ -20,6 +21,8 @@ from agent.adaptive import (
     TriggerResult,
     compiled_path_ok,
     initial_parameters,
+    order_probe_rows,
+    row_sums_in_kernel_order,
 )
 from agent.selection import boltzmann_pick, boltzmann_select
 from agent.spec import QNetSpec
@@ -220,7 +223,7 @@ def test_compiled_path_matches_torch_bitwise(spec: QNetSpec, learning: bool) -> 
     every result and every weight, step after step, for every batch size and order, with
     weights large enough to reach both tails of the activation."""
     if not compiled_path_ok(spec):
-        pytest.skip("the compiled path is off on this machine (not AVX2 torch kernels)")
+        pytest.skip("the compiled path is off here (torch sums rows in another order)")
     spec = spec.model_copy(update={"init_scale": 1.5, "learning": learning})
     n = 25
     seeds = [3000 + i for i in range(n)]
@@ -232,6 +235,33 @@ def test_compiled_path_matches_torch_bitwise(spec: QNetSpec, learning: bool) -> 
         assert_bits_equal(ref.q_values(idx, trig[4]), fast.q_values(idx, trig[4]))
         assert_results_bits_equal(ref.trigger(*trig), fast.trigger(*trig))
         assert_bits_equal(ref.packed.numpy(), fast.packed.numpy())
+
+
+def sum_in_lanes(row: np.ndarray, lanes: int) -> float:
+    """ATen's inner sum with `lanes` vector lanes (4 = AVX2, 8 = AVX512), as `_row_sum` is for 4."""
+    n = len(row)
+    full = (n // lanes) * lanes
+    acc = [row[j] for j in range(min(lanes, full))]
+    for c in range(lanes, full, lanes):
+        acc = [acc[j] + row[c + j] for j in range(lanes)]
+    total = 0.0
+    for k in range(full, n):
+        total += row[k]
+    for a in acc:
+        total += a
+    return total
+
+
+def test_the_order_check_sees_another_order() -> None:
+    """`row_sums_in_kernel_order` can fail: on its probe rows an 8-lane (AVX512) inner sum differs
+    from the kernel's 4-lane order in many last bits, while a Python 4-lane sum agrees with it."""
+    differing = 0
+    for n in range(1, qk.MAX_ROW + 1):
+        for row in order_probe_rows(n, 64):
+            assert sum_in_lanes(row, 4) == qk.row_sum(row, n)
+            differing += sum_in_lanes(row, 8) != qk.row_sum(row, n)
+    assert differing > 100
+    assert row_sums_in_kernel_order() == compiled_path_ok(QNetSpec())
 
 
 def test_compiled_path_only_where_its_summation_order_is_known() -> None:
