@@ -11,6 +11,7 @@ table gives each setting's indicators as mean ± 95 % CI over trials in the summ
 from __future__ import annotations
 
 import gzip
+import hashlib
 import itertools
 import json
 import math
@@ -120,9 +121,33 @@ class Setting:
     """The preset name when this is a baseline."""
 
 
-def short_name(path: str) -> str:
-    """A field path's last part, as labels show it."""
-    return path.rsplit(".", 1)[-1]
+def short_names(paths: Sequence[str]) -> list[str]:
+    """Each path's shortest dotted suffix that no other path ends with: `hunger` alone when it
+    is the only one, `feelings.hunger` and `hormone.hunger` beside each other."""
+    out = []
+    for path in paths:
+        parts = path.split(".")
+        others = [q for q in paths if q != path]
+        for k in range(1, len(parts) + 1):
+            suffix = ".".join(parts[-k:])
+            if not any(q == suffix or q.endswith("." + suffix) for q in others):
+                break
+        out.append(suffix)
+    return out
+
+
+MAX_LABEL: Final = 100
+"""Longest setting label: the name its results file and experiment carry
+(`ResultsDocument.controller`, the API's experiment name) holds at most this many characters."""
+
+
+def bounded_label(label: str) -> str:
+    """`label`, or if it is longer than `MAX_LABEL` its start and a digest of the whole, so
+    that distinct long labels stay distinct and every results file reads back."""
+    if len(label) <= MAX_LABEL:
+        return label
+    digest = hashlib.sha1(label.encode()).hexdigest()[:8]
+    return f"{label[: MAX_LABEL - 10]}… {digest}"
 
 
 def _set_path(data: dict[str, Any], path: str, value: Any) -> None:
@@ -174,8 +199,10 @@ def settings_of(
             raise StudyError(
                 f"search: {json.dumps(dict(values))} refused ({validation_message(exc)})"
             ) from None
-        text = [f"{short_name(p)}={value_text(v)}" for p, v in values.items()]
-        out.append(Setting(" ".join([label or study.base_label, *text]), dict(values), spec))
+        names = short_names(list(values))
+        text = [f"{n}={value_text(v)}" for n, v in zip(names, values.values(), strict=True)]
+        name = bounded_label(" ".join([label or study.base_label, *text]))
+        out.append(Setting(name, dict(values), spec))
     return out
 
 
@@ -192,9 +219,7 @@ def settings(study: StudySpec) -> list[Setting]:
     base = study.base.model_dump(mode="json")
     for axis in study.axes:  # a bad path is reported once, whatever its values
         _set_path(json.loads(json.dumps(base)), axis.path, axis.values[0])
-    shorts = [short_name(a.path) for a in study.axes]
-    if len(set(shorts)) != len(shorts):
-        shorts = [a.path for a in study.axes]
+    shorts = short_names([a.path for a in study.axes])
     out: list[Setting] = []
     for combo in combos:
         data = json.loads(json.dumps(base))
@@ -207,9 +232,11 @@ def settings(study: StudySpec) -> list[Setting]:
             raise StudyError(
                 f"axis {path}: value {json.dumps(value)} refused ({validation_message(exc)})"
             ) from None
-        label = " ".join(
-            [study.base_label]
-            + [f"{s}={value_text(v)}" for s, v in zip(shorts, combo, strict=True)]
+        label = bounded_label(
+            " ".join(
+                [study.base_label]
+                + [f"{s}={value_text(v)}" for s, v in zip(shorts, combo, strict=True)]
+            )
         )
         values = {a.path: v for a, v in zip(study.axes, combo, strict=True)}
         out.append(Setting(label=label, values=values, spec=spec))

@@ -20,7 +20,7 @@ from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any, Final
 
-from lab.study import short_name, value_text
+from lab.study import short_names, value_text
 
 COLUMNS: Final = ("energy", "collisions", "reinforcement", "distance")
 """The indicators a table shows by default, in this order (those the study recorded)."""
@@ -133,9 +133,7 @@ def render_table(
     if unknown:
         raise BlockError(f"{study['name']}: no setting records {', '.join(unknown)}")
     paths = _varied(rows)
-    shorts = [short_name(p) for p in paths]
-    if len(set(shorts)) != len(shorts):
-        shorts = paths
+    shorts = short_names(paths)
     base = study["base"]
     window = doc["summary_periods"]
     baselines = study.get("baselines") or []

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -11,9 +12,22 @@ from hypothesis import settings as hsettings
 from hypothesis import strategies as st
 
 from agent.presets import get_preset
+from lab.results import ResultsDocument
 from lab.spec import ExperimentSpec
 from lab.stats import Z95, ranova
-from lab.study import Axis, StudyError, StudySpec, settings, table
+from lab.study import (
+    MAX_LABEL,
+    Axis,
+    StudyError,
+    StudySpec,
+    bounded_label,
+    results_paths,
+    run_local,
+    settings,
+    short_names,
+    table,
+    write_study,
+)
 
 BASE = ExperimentSpec(controller=get_preset("ebii"), trials=2, steps=4000, period=2000)
 temps = st.lists(
@@ -139,3 +153,40 @@ def test_member_preset_is_the_presets_while_the_controller_is_unchanged() -> Non
     assert member_preset(custom, settings(custom)[0]) is None
     renamed = _study(axes[0], base_label="random")  # a preset's name, another controller
     assert member_preset(renamed, settings(renamed)[0]) is None
+
+
+def test_axes_ending_alike_are_named_by_their_shortest_distinct_suffixes() -> None:
+    assert short_names(["a.feelings.hunger", "a.hormone.hunger", "b.bias"]) == [
+        "feelings.hunger",
+        "hormone.hunger",
+        "bias",
+    ]
+    assert short_names(["x.gamma", "x.y.gamma"]) == ["x.gamma", "y.gamma"]
+
+
+def test_long_labels_are_bounded_distinct_and_their_results_files_read_back(tmp_path: Path) -> None:
+    """Three zipped EB axes, two of them ending in `hunger`: the labels once ran to ~150
+    characters, over the 100 a results file's controller label holds, so the sweep wrote files
+    that `alec report` then refused. Now every label fits, they stay distinct, and each file
+    reads."""
+    emotion = "controller.goal.emotion.sadness"
+    base = ExperimentSpec(controller=get_preset("eb"), trials=1, steps=400, period=200)
+    study = StudySpec.model_validate(
+        {
+            "name": "eb",
+            "base": base,
+            "base_label": "eb with a long label " * 3,
+            "mode": "zip",
+            "axes": [
+                Axis(path=f"{emotion}.feelings.hunger", values=[1.0, 0.7]),
+                Axis(path=f"{emotion}.hormone.hunger", values=[0.2, 0.0]),
+            ],
+        }
+    )
+    members = settings(study)
+    assert all(len(m.label) <= MAX_LABEL for m in members)
+    assert len({m.label for m in members}) == len(members)
+    assert "hormone.hunger=0" in bounded_label("eb hormone.hunger=0")
+    doc = write_study(tmp_path / "eb.json", study, members, run_local(members))
+    for path in results_paths(tmp_path / "eb.json", doc) or []:
+        assert ResultsDocument.read(path, level="complete").controller in {m.label for m in members}
