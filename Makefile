@@ -76,9 +76,10 @@ bench: setup
 
 # The paper's Tables 3-5 and Figures 6-11 in the frozen reproduction world (gadanho2003v3, issue 20;
 # the first reproduction, in gadanho2003, stays committed as results/gadanho2003-20x3000000).
-# Resumable: finished chunks are skipped. The paper's protocol is REPRO_TRIALS=100 REPRO_STEPS=3000000;
-# the committed results use the budget below (docs/reproduction.md says why).
-REPRO_TRIALS ?= 20
+# Resumable: finished chunks are skipped. The default is the paper's protocol, 100 trials of
+# 3,000,000 steps of every controller (about 35 min to 1 h 15 min on 2 cores, `alec bench --protocol`
+# estimates it for this machine; docs/reproduction.md says what the committed run took).
+REPRO_TRIALS ?= 100
 REPRO_STEPS ?= 3000000
 REPRO_JOBS ?= 2
 REPRO_WORLD ?= gadanho2003v3
@@ -86,7 +87,7 @@ REPRO_DIR ?= results/$(REPRO_WORLD)-$(REPRO_TRIALS)x$(REPRO_STEPS)
 # Trials per chunk, the unit that is resumed and the batch one process runs: 100 for the paper's
 # 100 trials, as a batch of 100 runs more trial-steps per CPU second (`alec bench --protocol`:
 # 2 h 21 min on 2 processes, against 3 h 51 min with chunks of 20; lab/bench_protocol.py's
-# PROTOCOL_CHUNK), 20 otherwise, as the committed results were made (part files are named by chunk).
+# PROTOCOL_CHUNK), 20 otherwise (part files are named by chunk).
 REPRO_CHUNK ?= $(if $(filter 100,$(REPRO_TRIALS)),100,20)
 REPRO := .venv/bin/alec reproduce --world $(REPRO_WORLD) --out $(REPRO_DIR) --trials $(REPRO_TRIALS) --steps $(REPRO_STEPS) --chunk $(REPRO_CHUNK)
 

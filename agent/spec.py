@@ -117,28 +117,32 @@ class EmotionSpec(Frozen):
     happiness: EmotionWeights = EmotionWeights(
         bias=0.5,
         feelings=FeelingWeights(
-            hunger=-0.5, pain=-0.5, restlessness=-0.5, eating=1.0, smell=0.1, warmth=0.3
+            hunger=-0.3, pain=-0.5, restlessness=-0.5, eating=1.0, smell=0.1, warmth=0.3
         ),
         hormone=FeelingWeights(hunger=-0.2, pain=-0.2),
     )
     """[DEFAULT] content at rest (0.5, cf. EBII's 0.6 when all is Target); eating is joy; hunger,
     pain and restlessness spoil it; light and a releasing source please a little. Its hormone
-    dulls perceived hunger and pain."""
+    dulls perceived hunger and pain. Hunger −0.3 (was −0.5; `docs/calibration.md` §10): happiness
+    outweighs sadness down to energy ≈ 0.5."""
     sadness: EmotionWeights = EmotionWeights(
-        bias=-0.1,
-        feelings=FeelingWeights(hunger=1.0, restlessness=0.3, smell=-0.3, warmth=-0.3),
-        hormone=FeelingWeights(hunger=0.2),
+        bias=0.0, feelings=FeelingWeights(hunger=0.75, restlessness=0.3, smell=-0.3, warmth=-0.3)
     )
-    """[DEFAULT] hunger (and inactivity); overtakes resting happiness below energy 0.6 (Table 2's
-    acceptable bound). Light and a releasing source relieve it, so that a hungry robot notices
-    food coming (the role of EBII's energy predictions). Its hormone makes hunger felt more."""
+    """[DEFAULT] hunger (and inactivity); overtakes resting happiness below energy ≈ 0.5. Light
+    and a releasing source relieve it, so that a hungry robot notices food coming (the role of
+    EBII's energy predictions). At most 0.75 from hunger and no hormone loop (`docs/calibration.md`
+    §10): the first reconstruction's sadness (hunger 1.0, bias −0.1, its hormone adding 0.2 to
+    perceived hunger) reached 1 at low energy, where a robot pinned against a guard then felt no
+    worse than a free one (every negative emotion at 1, φ = −1), and half its trials were pinned
+    by 3 M steps. Now a free starving robot feels −0.75 and a pinned one −1 (anger)."""
     fear: EmotionWeights = EmotionWeights(
         bias=-0.3,
-        feelings=FeelingWeights(pain=0.5, proximity=0.8),
+        feelings=FeelingWeights(pain=0.4, proximity=0.7),
         hormone=FeelingWeights(pain=0.3, proximity=0.3),
     )
     """[DEFAULT] obstacles close by and pain; dominant after a bump. Its hormone makes pain and
-    obstacles felt more."""
+    obstacles felt more. Pain 0.4 and proximity 0.7 (were 0.5, 0.8; `docs/calibration.md` §10):
+    a bump alone stays short of 1, so that fear near a wall is not already the worst feeling."""
     anger: EmotionWeights = EmotionWeights(
         bias=-0.2,
         feelings=FeelingWeights(pain=0.4, restlessness=1.0),

@@ -74,9 +74,10 @@ def _print_table(doc: dict[str, Any]) -> None:
         title=f"{doc['study']['name']}: last {doc['summary_periods']} period(s), "
         "mean ± 95 % CI (verdict vs the baseline)"
     )
-    t.add_column("setting", no_wrap=True)
+    # A long setting label folds onto more lines; the indicators keep room for "0.521 ± 0.0096".
+    t.add_column("setting", overflow="fold")
     for n in names:
-        t.add_column(n, justify="right")
+        t.add_column(n, justify="right", min_width=9)
     for r in rows:
         cells = []
         for n in names:
@@ -94,8 +95,8 @@ def _print_table(doc: dict[str, Any]) -> None:
 def _print_search(block: dict[str, Any], doc: dict[str, Any]) -> None:
     t = Table(title=f"search: {block['objective']} (seed {block['seed']})")
     t.add_column("#", justify="right")
-    t.add_column("setting", no_wrap=True)
-    t.add_column("objective", justify="right")
+    t.add_column("setting", overflow="fold")
+    t.add_column("objective", justify="right", min_width=9)
     t.add_column("feasible")
     for h in block["history"]:
         value = "—" if h["objective"] is None else f"{h['objective']:.4g}"

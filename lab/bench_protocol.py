@@ -12,7 +12,7 @@ processes. Running it takes hours, so this measures a slice and extrapolates:
    the one-core cost, whatever else the shared machine is doing.
 2. Late-trial correction. A trial's cost per step changes as it learns (trigger rate, contact
    frequency, rule count), so the slice's first steps need not stand for all 3,000,000.
-   The committed reproduction (results/gadanho2003v3-20x3000000) cannot calibrate this: its
+   The 20-trial reproduction this estimate was first made for cannot calibrate this: its
    results files keep one wall-time throughput per controller, merged over chunks (no per-chunk
    or per-period CPU time), and those were taken beside the slow test suite and two calibration
    studies: no-learning, whose behaviour does not change over a trial, ran 3.2 times slower

@@ -347,7 +347,7 @@ def test_bump_makes_fear_dominant_and_hormones_bias_perception() -> None:
     assert b.feeling[HUNGER] == 0.0  # 0 − 0.2·0.5 clips at 0
     assert b.feeling[PROXIMITY] == 0.5
     happiness = 0.5 - 0.5 * pain
-    fear = -0.3 + 0.5 * pain + 0.8 * 0.5
+    fear = -0.3 + 0.4 * pain + 0.7 * 0.5
     anger = -0.2 + 0.4 * pain
     assert b.emotion == pytest.approx([happiness, 0.0, fear, anger])
     assert r.phi == pytest.approx(-fear)
@@ -362,7 +362,7 @@ def test_bump_makes_fear_dominant_and_hormones_bias_perception() -> None:
     prox2 = 0.5 + 0.3 * h[FEAR]
     assert b.feeling[PAIN] == pytest.approx(pain2)
     assert b.feeling[PROXIMITY] == pytest.approx(prox2)
-    assert b.emotion[FEAR] == pytest.approx(-0.3 + 0.5 * pain2 + 0.8 * prox2)
+    assert b.emotion[FEAR] == pytest.approx(-0.3 + 0.4 * pain2 + 0.7 * prox2)
     assert b.es.pain[0] == pytest.approx(0.9)  # the raw pain is what decays
     assert r.phi == pytest.approx(-b.emotion[FEAR])
 
@@ -372,7 +372,7 @@ def test_hormones_decay_slowly_after_the_emotion() -> None:
     b.step()
     b.step(bump=True, obstacle=1.0)
     fear_h = b.hormone[FEAR]
-    assert fear_h == pytest.approx(-0.3 + 0.5 * 0.9 + 0.8 * 1.0)
+    assert fear_h == pytest.approx(-0.3 + 0.4 * 0.9 + 0.7 * 1.0)
     for k in range(1, 30):
         b.step(obstacle=0.0)
         # the fear felt now is far below the hormone, which only decays
@@ -383,16 +383,16 @@ def test_hormones_decay_slowly_after_the_emotion() -> None:
 def test_eating_is_joy_and_hunger_sadness() -> None:
     b = Both()
     b.step(energy=0.5)
-    # hunger 0.5: happiness 0.5 − 0.25 = 0.25; sadness −0.1 + 0.5 = 0.4 dominates
-    assert b.emotion == pytest.approx([0.25, 0.4, 0.0, 0.0])
-    assert b.out.phi[0] == pytest.approx(-0.4)
+    # hunger 0.5: happiness 0.5 − 0.3·0.5 = 0.35; sadness 0.75·0.5 = 0.375 dominates
+    assert b.emotion == pytest.approx([0.35, 0.375, 0.0, 0.0])
+    assert b.out.phi[0] == pytest.approx(-0.375)
     h = b.hormone
     r = b.step(energy=0.501, avail=1.0)  # gain 0.001 = 0.2 · eating_scale
-    hunger = 0.499 - 0.2 * h[HAPPINESS] + 0.2 * h[SADNESS]
+    hunger = 0.499 - 0.2 * h[HAPPINESS]  # sadness has no hormone on hunger
     assert b.feeling[HUNGER] == pytest.approx(hunger)
     assert b.feeling[EATING] == pytest.approx(0.2)
     assert b.feeling[WARMTH] == 1.0
-    happiness = 0.5 - 0.5 * hunger + 0.2 + 0.3
+    happiness = 0.5 - 0.3 * hunger + 0.2 + 0.3
     assert b.emotion[HAPPINESS] == pytest.approx(happiness)
     assert r.phi == pytest.approx(happiness)
     assert r.positive and r.positive_since and r.trigger  # happiness rose to dominance
@@ -443,10 +443,11 @@ def test_smell_pleases_a_little_and_significant_changes_trigger() -> None:
 
 @pytest.mark.parametrize("timeout", [50, 0])
 def test_unhappy_timeout_re_selects_a_steady_bad_state(timeout: int) -> None:
-    """Pushing a wall: fear at a constant 1.0, which no significance test ever flags."""
+    """Pushing a wall: fear at a constant 0.8 (−0.3 + 0.4 · pain + 0.7 · proximity, both felt at
+    their ceiling of 1), which no significance test ever flags."""
     b = Both(GoalSpec(model="eb", emotion=EmotionSpec(unhappy_timeout=timeout)))
     trig = [b.step(bump=t > 0, obstacle=1.0).trigger for t in range(200)]
-    assert int(b.es.dominant[0]) == FEAR and b.emotion[FEAR] == 1.0
+    assert int(b.es.dominant[0]) == FEAR and b.emotion[FEAR] == pytest.approx(0.8)
     steps = [t for t, x in enumerate(trig) if x]
     assert steps == ([0, 1, 51, 101, 151] if timeout else [0, 1])
 
@@ -536,7 +537,7 @@ def test_spec_tables_and_packing() -> None:
     assert p.w.shape == (4, 7) and p.m.shape == (7, 4)
     assert p.w[HAPPINESS, EATING] == SPEC.happiness.feelings.eating == 1.0
     assert p.m[PROXIMITY, FEAR] == SPEC.fear.hormone.proximity == 0.3
-    assert list(p.bias) == [0.5, -0.1, -0.3, -0.2]
+    assert list(p.bias) == [0.5, 0.0, -0.3, -0.2]
     assert not p.w.flags.writeable
     with pytest.raises(ValueError, match="model"):
         emotion_params(GoalSpec(), TriggerSpec())

@@ -21,7 +21,7 @@ RESULTS = Path(__file__).resolve().parents[2] / "results" / "gadanho2003-20x3000
 SUBSET = ("ebii", "eb", "random", "ebii-switch-no-prediction")
 
 
-CURRENT = RESULTS.with_name(f"{REPRODUCTION_WORLD}-20x3000000")
+CURRENT = RESULTS.with_name(f"{REPRODUCTION_WORLD}-100x3000000")
 """The reproduction in the current world (`make reproduce`)."""
 
 

@@ -5,11 +5,12 @@ Runs are deterministic (fixed seeds), so these p-values are properties of the co
 Measured in gadanho2003v2 at T 0.3 (20 × 300,000 steps, seed 1, last sixth): energy EBII 0.213 ±
 0.033 against Random's 0.028 ± 0.010; reinforcement ALEC II −0.315 ± 0.048 against no-learning's
 −0.446 ± 0.045 (issue 4's first criterion, a strict xfail until §7, now passing). Issue 4 also
-asks that only-cognitive beat no-learning on reinforcement: −0.412 ± 0.044 against −0.446 ±
-0.045 there, and −0.481 ± 0.011 against −0.488 ± 0.009 (p = 0.33) in the reproduction in
-gadanho2003v3 (20 × 3,000,000 steps, docs/reproduction.md): the right way but not significant.
-That test stays a strict xfail: it fails the suite the day a change makes it pass, so the
-criterion is promoted rather than forgotten.
+asks that only-cognitive beat no-learning on reinforcement. On these short runs the rules have
+not had the time (gadanho2003v2: −0.412 ± 0.044 against −0.446 ± 0.045; the 20-trial
+reproduction in gadanho2003v3: −0.481 ± 0.011 against −0.488 ± 0.009, p = 0.33); over the paper's
+protocol, 100 trials × 3,000,000 steps, it holds at p = 1 · 10⁻¹⁰, and
+`tests/lab/test_reproduction_data.py` asserts it on the committed reproduction (which another
+test there reruns bit for bit), so the strict xfail that stood here is gone.
 """
 
 from __future__ import annotations
@@ -27,7 +28,7 @@ from lab.spec import ExperimentSpec
 TRIALS, STEPS = 20, 300_000
 """The issues' 'short run': 20 trials × 300,000 steps; one period is the last sixth."""
 
-CONTROLLERS = ("ebii", "random", "alec-ii", "no-learning", "only-cognitive")
+CONTROLLERS = ("ebii", "random", "alec-ii", "no-learning")
 SPECS = {
     name: ExperimentSpec(
         controller=get_preset(name), trials=TRIALS, steps=STEPS, period=STEPS // 6, seed=1
@@ -69,21 +70,6 @@ def test_alec_ii_beats_no_learning_on_reinforcement(background_run: Runs) -> Non
     alec, none = last_sixth(background_run, "alec-ii"), last_sixth(background_run, "no-learning")
     assert alec["reinforcement"].mean() > none["reinforcement"].mean()
     assert welch_p(alec["reinforcement"], none["reinforcement"]) < 0.01
-
-
-@pytest.mark.xfail(
-    strict=True,
-    reason="issue 4: only-cognitive's reinforcement is above no-learning's (−0.481 ± 0.011 against"
-    " −0.488 ± 0.009 over 20 × 3,000,000 steps in gadanho2003v3) but not significantly"
-    " (docs/reproduction-notes.md)",
-)
-def test_only_cognitive_beats_no_learning_on_reinforcement(background_run: Runs) -> None:
-    rules, none = (
-        last_sixth(background_run, "only-cognitive"),
-        last_sixth(background_run, "no-learning"),
-    )
-    assert rules["reinforcement"].mean() > none["reinforcement"].mean()
-    assert welch_p(rules["reinforcement"], none["reinforcement"]) < 0.01
 
 
 def test_ebii_learns_more_energy_than_no_learning_and_random(background_run: Runs) -> None:

@@ -14,6 +14,7 @@ import json
 from pathlib import Path
 
 import pytest
+from scipy import stats
 
 from lab.report import load_results
 from lab.reproduce import REPRODUCTION_WORLD, Plan, paper_controllers, reproduction_controllers
@@ -30,12 +31,13 @@ FIRST = Plan(
 )
 """What `make reproduce` wrote in the first world with the committed budget."""
 CURRENT = Plan(
-    ROOT / "results" / f"{REPRODUCTION_WORLD}-20x3000000",
+    ROOT / "results" / f"{REPRODUCTION_WORLD}-100x3000000",
     tuple(reproduction_controllers()),
-    trials=20,
+    trials=100,
     steps=3_000_000,
+    chunk=100,
 )
-"""What `make reproduce` writes today (the current world, the committed budget): the
+"""What `make reproduce` writes today (the current world, the paper's protocol): the
 reproduction `docs/reproduction.md` reports and the dashboard shows by default."""
 
 
@@ -58,13 +60,25 @@ def test_the_current_reproduction_is_what_make_reproduce_would_run_today() -> No
     for controller in CURRENT.controllers:
         doc = ResultsDocument.read(CURRENT.final_path(controller), level="complete")
         assert doc.spec == CURRENT.experiment(controller), f"{controller}: rerun the reproduction"
-        assert len(doc.trials) == 20 and all(t.end_state is not None for t in doc.trials)
+        assert len(doc.trials) == CURRENT.trials
+        assert all(t.end_state is not None for t in doc.trials)
 
 
-@pytest.mark.parametrize("controller", ["ebii", "alec-ii"])
+def test_only_cognitive_learning_beats_no_learning_over_the_papers_protocol() -> None:
+    """Issue 4's learnability criterion, on the reproduction (100 trials × 3,000,000 steps, the
+    last 500,000): only-cognitive's reinforcement above no-learning's, Welch p < 0.01 (measured
+    −0.467 ± 0.005 against −0.490 ± 0.004, p = 1 · 10⁻¹⁰). The files are this code's results:
+    the tests above and below pin their specs and rerun their trials."""
+    runs = [load_results(CURRENT.final_path(c)) for c in ("only-cognitive", "no-learning")]
+    rules, none = (r.curves["reinforcement"][:, -r.summary_periods :].mean(axis=1) for r in runs)
+    assert rules.mean() > none.mean()
+    assert stats.ttest_ind(rules, none, equal_var=False).pvalue < 0.01
+
+
+@pytest.mark.parametrize("controller", ["ebii", "alec-ii", "eb"])
 def test_current_reproduction_holds_what_this_code_computes(controller: str) -> None:
-    """The first period of trials 0 and 19 rerun bit for bit from the stored spec."""
-    assert_first_period_reruns(CURRENT.final_path(controller), [0, 19])
+    """The first period of trials 0 and 99 rerun bit for bit from the stored spec."""
+    assert_first_period_reruns(CURRENT.final_path(controller), [0, 99])
 
 
 def test_every_paper_controller_has_its_results_file() -> None:

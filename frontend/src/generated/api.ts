@@ -1263,12 +1263,13 @@ export interface components {
             /**
              * @description [DEFAULT] content at rest (0.5, cf. EBII's 0.6 when all is Target); eating is joy; hunger,
              *     pain and restlessness spoil it; light and a releasing source please a little. Its hormone
-             *     dulls perceived hunger and pain.
+             *     dulls perceived hunger and pain. Hunger −0.3 (was −0.5; `docs/calibration.md` §10): happiness
+             *     outweighs sadness down to energy ≈ 0.5.
              * @default {
              *       "bias": 0.5,
              *       "feelings": {
              *         "eating": 1,
-             *         "hunger": -0.5,
+             *         "hunger": -0.3,
              *         "pain": -0.5,
              *         "proximity": 0,
              *         "restlessness": -0.5,
@@ -1288,14 +1289,18 @@ export interface components {
              */
             happiness: components["schemas"]["EmotionWeights"];
             /**
-             * @description [DEFAULT] hunger (and inactivity); overtakes resting happiness below energy 0.6 (Table 2's
-             *     acceptable bound). Light and a releasing source relieve it, so that a hungry robot notices
-             *     food coming (the role of EBII's energy predictions). Its hormone makes hunger felt more.
+             * @description [DEFAULT] hunger (and inactivity); overtakes resting happiness below energy ≈ 0.5. Light
+             *     and a releasing source relieve it, so that a hungry robot notices food coming (the role of
+             *     EBII's energy predictions). At most 0.75 from hunger and no hormone loop (`docs/calibration.md`
+             *     §10): the first reconstruction's sadness (hunger 1.0, bias −0.1, its hormone adding 0.2 to
+             *     perceived hunger) reached 1 at low energy, where a robot pinned against a guard then felt no
+             *     worse than a free one (every negative emotion at 1, φ = −1), and half its trials were pinned
+             *     by 3 M steps. Now a free starving robot feels −0.75 and a pinned one −1 (anger).
              * @default {
-             *       "bias": -0.1,
+             *       "bias": 0,
              *       "feelings": {
              *         "eating": 0,
-             *         "hunger": 1,
+             *         "hunger": 0.75,
              *         "pain": 0,
              *         "proximity": 0,
              *         "restlessness": 0.3,
@@ -1304,7 +1309,7 @@ export interface components {
              *       },
              *       "hormone": {
              *         "eating": 0,
-             *         "hunger": 0.2,
+             *         "hunger": 0,
              *         "pain": 0,
              *         "proximity": 0,
              *         "restlessness": 0,
@@ -1316,14 +1321,15 @@ export interface components {
             sadness: components["schemas"]["EmotionWeights"];
             /**
              * @description [DEFAULT] obstacles close by and pain; dominant after a bump. Its hormone makes pain and
-             *     obstacles felt more.
+             *     obstacles felt more. Pain 0.4 and proximity 0.7 (were 0.5, 0.8; `docs/calibration.md` §10):
+             *     a bump alone stays short of 1, so that fear near a wall is not already the worst feeling.
              * @default {
              *       "bias": -0.3,
              *       "feelings": {
              *         "eating": 0,
              *         "hunger": 0,
-             *         "pain": 0.5,
-             *         "proximity": 0.8,
+             *         "pain": 0.4,
+             *         "proximity": 0.7,
              *         "restlessness": 0,
              *         "smell": 0,
              *         "warmth": 0
@@ -2118,7 +2124,7 @@ export interface components {
              *         "bias": 0.5,
              *         "feelings": {
              *           "eating": 1,
-             *           "hunger": -0.5,
+             *           "hunger": -0.3,
              *           "pain": -0.5,
              *           "proximity": 0,
              *           "restlessness": -0.5,
@@ -2136,10 +2142,10 @@ export interface components {
              *         }
              *       },
              *       "sadness": {
-             *         "bias": -0.1,
+             *         "bias": 0,
              *         "feelings": {
              *           "eating": 0,
-             *           "hunger": 1,
+             *           "hunger": 0.75,
              *           "pain": 0,
              *           "proximity": 0,
              *           "restlessness": 0.3,
@@ -2148,7 +2154,7 @@ export interface components {
              *         },
              *         "hormone": {
              *           "eating": 0,
-             *           "hunger": 0.2,
+             *           "hunger": 0,
              *           "pain": 0,
              *           "proximity": 0,
              *           "restlessness": 0,
@@ -2161,8 +2167,8 @@ export interface components {
              *         "feelings": {
              *           "eating": 0,
              *           "hunger": 0,
-             *           "pain": 0.5,
-             *           "proximity": 0.8,
+             *           "pain": 0.4,
+             *           "proximity": 0.7,
              *           "restlessness": 0,
              *           "smell": 0,
              *           "warmth": 0
