@@ -63,5 +63,6 @@ def test_makefile_chunks_the_100_trial_protocol_as_the_benchmark_does() -> None:
         )
         return res.stdout.strip()
 
+    assert chunk() == str(PROTOCOL_CHUNK)  # the default is the paper's 100 trials
     assert chunk("REPRO_TRIALS=100") == str(PROTOCOL_CHUNK)
-    assert chunk() == "20"  # the committed 20-trial reproduction's part files stay as they are
+    assert chunk("REPRO_TRIALS=20") == "20"  # a smaller run keeps chunks of 20
