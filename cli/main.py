@@ -12,6 +12,8 @@ Bad input exits with code 2 and one line on stderr naming the field and the prob
 
 from __future__ import annotations
 
+import atexit
+import gc
 import json
 import sys
 from typing import Annotated, Any
@@ -22,6 +24,12 @@ from rich.table import Table
 
 from cli import calibration, import_, live, probe, reproduce, run, serve, stats, sweep, verify
 from cli.errors import fail
+
+# Registered first, so it runs after every other exit handler: the collections of interpreter
+# shutdown then skip the objects alive at exit. With torch imported they walk millions of them,
+# 0.25-0.4 s of every command that simulates (`import torch` alone: 1.2 s, 0.95 s with this).
+# Nothing is lost: exit handlers have run, and refcounting still closes files and connections.
+atexit.register(gc.freeze)
 
 app = typer.Typer(
     help="ALEC Lab: reproduce and extend Gadanho's ALEC (JMLR 2003) robot-learning experiments.",

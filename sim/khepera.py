@@ -11,8 +11,8 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.ndimage import distance_transform_edt, label
 
+from sim.raster import label4, obstacle_distance
 from sim.spec import WorldSpec
 
 N_SENSORS = 8
@@ -263,7 +263,7 @@ probe bounds need and a power of two, so that pixel distances scale exactly."""
 def compile_world(w: WorldSpec) -> CompiledWorld:
     rects = np.array([(r.x0, r.y0, r.x1, r.y1) for r in w.all_rects()], dtype=np.float64)
     bitmap, origin = rasterise(w)
-    clear_px = distance_transform_edt(bitmap == 0)
+    clear_px = obstacle_distance(bitmap)
     clear_q = np.minimum(np.floor(clear_px * CLEAR_Q), 255).astype(np.uint8)
     skip_q = np.floor((PROBE_DIST + PROBE_MARGIN) * CLEAR_Q).astype(np.int64)
     reach_q = int(math.floor(probe_clearance(1.0) * CLEAR_Q))
@@ -284,7 +284,7 @@ def enclosed_pockets(clear: np.ndarray, radius: float) -> np.ndarray:
     obstacles; in `gadanho2003` it put 1 in 20 robots inside a guard, where they spent the whole
     trial. Regions are 4-connected, so a diagonal gap between two pixels does not count as a way
     through."""
-    labels, n = label(clear > radius)
+    labels, n = label4(clear > radius)
     if n <= 1:
         return np.zeros(clear.shape, dtype=np.uint8)
     sizes = np.bincount(labels.ravel())
