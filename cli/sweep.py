@@ -74,7 +74,8 @@ def _print_table(doc: dict[str, Any]) -> None:
         title=f"{doc['study']['name']}: last {doc['summary_periods']} period(s), "
         "mean ± 95 % CI (verdict vs the baseline)"
     )
-    # A long setting label folds onto more lines; the indicators keep room for "0.521 ± 0.0096".
+    # A long setting label folds onto more lines, so that it cannot squeeze the indicator columns
+    # to nothing; each keeps at least a mean's width and wraps its "± CI" below it if need be.
     t.add_column("setting", overflow="fold")
     for n in names:
         t.add_column(n, justify="right", min_width=9)
