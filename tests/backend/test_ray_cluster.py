@@ -40,7 +40,10 @@ from tests.backend.helpers import Api, make_settings, start_api
 from tests.backend.ray_procs import command_line, is_loopback, kill_session, listeners
 from tests.backend.test_dispatch import stored
 
-SPEC = {"preset": "alec-ii", "trials": 2, "steps": 40_000, "period": 2000, "seed": 13}
+SPEC = {"preset": "alec-ii", "trials": 2, "steps": 200_000, "period": 10_000, "seed": 13}
+"""20 periods a trial, long enough (about 1.5 s of a batch at today's speed) that the worker
+node's batch is still running when the test looks for it after both trials stored a period: at
+40,000 steps it once ended first, in 0.3 s, and the test waited for it in vain."""
 HEAD_IP, WORKER_IP = "127.0.0.2", "127.0.0.3"
 CLUSTER_ENV = {
     "RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER": "1",  # a worker node may join (tests/conftest.py: "0")
