@@ -293,11 +293,14 @@ class QNetSpec(Frozen):
     no-learning (tight CI, low collisions) suggests its did; with 0.1 they are near-fixed
     policies that pin themselves against walls (collisions 14–22 %). On EBII, 8 × 1,500,000
     steps, 0.01 lost fewer trials to a pinned collapse than 0.1 (1 of 8 against 3)."""
-    learning_rate: Annotated[float, Field(ge=0, le=10)] = 0.03
+    learning_rate: Annotated[float, Field(ge=0, le=10)] = 0.015
     """[DEFAULT D14] η of online SGD on the squared TD error (no momentum, no replay).
-    Calibrated on EBII (docs/calibration.md §4, 10 trials × 2,000,000 steps, last sixth): the
-    spec's 0.1 held energy 0.07, 0.03 held 0.10 (0.15 with T = 0.05), 0.01 learned too slowly
-    (0.05), 0.05 lost some trials (0.12 ± 0.04)."""
+    Calibrated on EBII in `gadanho2003v3` with `temperature` (docs/calibration.md §11, 20 trials
+    × 3,000,000 steps, last 500,000): at T 0.2, 0.05 pinned 17 of 20 trials against a wall, 0.03
+    held energy 0.521 ± 0.010 and pinned 5 of the reproduction's 100 late, 0.02 0.528, 0.015
+    0.551 and 0.01 0.545 (still rising) with none pinned; a smaller step lets a lower T exploit
+    without the weights drifting into the trap (0.015 at T 0.1: 0.601 and 0.603 on two seed
+    sets). The first calibration (§4, `gadanho2003`) had chosen 0.03 over the spec's 0.1."""
     gamma: Annotated[float, Field(ge=0, lt=1)] = 0.7
     """[DEFAULT D15] discount factor γ, per trigger (per decision, not per step). Calibrated on
     EBII (docs/calibration.md §7, 8 × 1,500,000 steps): with the spec's 0.9 EBII learned the
@@ -306,14 +309,13 @@ class QNetSpec(Frozen):
     extrapolated values there are lower, so it is chosen again at every trigger; with 0.7
     no trial collapsed in those 1.5 M steps (energy 0.65, reinforcement +0.14 over the last
     period), but at T = 0.05 they still did by 3 M steps: `temperature` finishes the job."""
-    temperature: Annotated[float, Field(gt=0, le=100)] = 0.2
-    """[DEFAULT D15] Boltzmann–Gibbs temperature T. Calibrated on EBII with γ = 0.7 in
-    `gadanho2003v3` (docs/calibration.md §9, 20 × 3,000,000 steps, last 500,000): 0.2 held
-    energy 0.521 ± 0.010 with no trial trapped, 0.3 0.373 ± 0.016, 0.15 (8 trials) 0.501 with
-    one trial pinned. In `gadanho2003v2` (§7, 8 × 3,000,000) 0.05 and 0.1 ended in the pinned
-    trap of `gamma` and 0.2 lost a trial to it, so 0.3 was chosen there (20 × 3,000,000: 0.475
-    ± 0.015); v3's push off a side contact removes that trap. (The first calibration's 0.05 was
-    chosen with γ = 0.9 in gadanho2003.)"""
+    temperature: Annotated[float, Field(gt=0, le=100)] = 0.1
+    """[DEFAULT D15] Boltzmann–Gibbs temperature T. Calibrated on EBII with γ = 0.7 and η 0.015
+    in `gadanho2003v3` (docs/calibration.md §11, 20 × 3,000,000 steps, last 500,000): 0.2 held
+    energy 0.551 ± 0.017, 0.15 0.574 and 0.581 (two seed sets), 0.1 0.601 ± 0.016 and 0.603
+    with collisions 0.74 % (paper 1.21) and reinforcement +0.10, none pinned; 0.075 reached 0.629
+    but fell in its last period. With η 0.03 (§9) a T below 0.2 pinned trials against a wall
+    (in `gadanho2003v2`, §7, already at 0.2, so 0.3 was chosen there)."""
     learning: bool = True
     """False freezes the networks at their initial weights (only-cognitive, no-learning)."""
     reward: Literal["trigger", "interval_mean"] = "trigger"
