@@ -155,9 +155,13 @@ class EmotionSpec(Frozen):
     """[DEFAULT] eating = clip(net energy gained this step / this, 0, 1): saturated on a step
     with the back to a releasing lamp (gain ≈ 0.015–0.025 with the world's G = 0.05, θ = 0.2),
     partial when the rear sensors catch only a little of its light."""
-    restlessness_span: Annotated[float, Field(gt=0, le=1)] = 0.2
-    """[DEFAULT] restlessness = clip((1 − activity) / this, 0, 1): 1 once activity reaches 0.8,
-    its dangerous bound (Table 2)."""
+    restlessness_span: Annotated[float, Field(gt=0, le=1)] = 0.5
+    """[DEFAULT] restlessness = clip((1 − activity) / this, 0, 1): 1 once activity falls to 0.5,
+    after 250 steps standing still. 0.5 (was 0.2, 1 at activity 0.8, Table 2's dangerous bound;
+    `docs/calibration.md` §11): with §11's Q-nets (T 0.1) a robot standing in a lamp's light
+    while it charges was fully restless within 100 steps, so EB learned to shun avoid obstacles,
+    the behaviour that stands still once clear (5 % of its steps, EBII's 30 %), and collided in
+    4.2 % of its steps with 0.29 energy; at 0.5, 1.1 % and 0.49 (20 × 3,000,000, seed 1)."""
     hormone_decay: Annotated[float, Field(ge=0, lt=1)] = 0.95
     """[DEFAULT] H_e ← max(E_e, this · H_e): a hormone rises at once with its emotion and decays
     slowly (half-life ≈ 14 steps)."""
@@ -312,10 +316,11 @@ class QNetSpec(Frozen):
     temperature: Annotated[float, Field(gt=0, le=100)] = 0.1
     """[DEFAULT D15] Boltzmann–Gibbs temperature T. Calibrated on EBII with γ = 0.7 and η 0.015
     in `gadanho2003v3` (docs/calibration.md §11, 20 × 3,000,000 steps, last 500,000): 0.2 held
-    energy 0.551 ± 0.017, 0.15 0.574 and 0.581 (two seed sets), 0.1 0.601 ± 0.016 and 0.603
-    with collisions 0.74 % (paper 1.21) and reinforcement +0.10, none pinned; 0.075 reached 0.629
-    but fell in its last period. With η 0.03 (§9) a T below 0.2 pinned trials against a wall
-    (in `gadanho2003v2`, §7, already at 0.2, so 0.3 was chosen there)."""
+    energy 0.551 ± 0.017, 0.15 0.574 and 0.581 (two seed sets), 0.1 0.601 ± 0.025 and 0.603
+    with collisions 0.74 % (paper 1.21) and reinforcement +0.10, none pinned: the setting nearest
+    the paper's EBII energy (0.61 ± 0.03) on two seed sets (0.075 held 0.629, and η 0.01 at 0.1
+    0.636). With η 0.03 (§9) a T below 0.2 pinned trials against a wall (in `gadanho2003v2`, §7,
+    already at 0.2, so 0.3 was chosen there)."""
     learning: bool = True
     """False freezes the networks at their initial weights (only-cognitive, no-learning)."""
     reward: Literal["trigger", "interval_mean"] = "trigger"

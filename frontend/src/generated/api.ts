@@ -1118,9 +1118,9 @@ export interface components {
              *       "hidden": 10,
              *       "activation": "sigmoid",
              *       "init_scale": 0.01,
-             *       "learning_rate": 0.03,
+             *       "learning_rate": 0.015,
              *       "gamma": 0.7,
-             *       "temperature": 0.2,
+             *       "temperature": 0.1,
              *       "learning": true,
              *       "reward": "trigger"
              *     }
@@ -1387,9 +1387,13 @@ export interface components {
             eating_scale: number;
             /**
              * Restlessness Span
-             * @description [DEFAULT] restlessness = clip((1 − activity) / this, 0, 1): 1 once activity reaches 0.8,
-             *     its dangerous bound (Table 2).
-             * @default 0.2
+             * @description [DEFAULT] restlessness = clip((1 − activity) / this, 0, 1): 1 once activity falls to 0.5,
+             *     after 250 steps standing still. 0.5 (was 0.2, 1 at activity 0.8, Table 2's dangerous bound;
+             *     `docs/calibration.md` §11): with §11's Q-nets (T 0.1) a robot standing in a lamp's light
+             *     while it charges was fully restless within 100 steps, so EB learned to shun avoid obstacles,
+             *     the behaviour that stands still once clear (5 % of its steps, EBII's 30 %), and collided in
+             *     4.2 % of its steps with 0.29 energy; at 0.5, 1.1 % and 0.49 (20 × 3,000,000, seed 1).
+             * @default 0.5
              */
             restlessness_span: number;
             /**
@@ -2206,7 +2210,7 @@ export interface components {
              *       },
              *       "pain_decay": 0.9,
              *       "eating_scale": 0.005,
-             *       "restlessness_span": 0.2,
+             *       "restlessness_span": 0.5,
              *       "hormone_decay": 0.95,
              *       "intensity_tolerance": 0.05,
              *       "intensity_sd": 2.5,
@@ -2894,10 +2898,13 @@ export interface components {
             /**
              * Learning Rate
              * @description [DEFAULT D14] η of online SGD on the squared TD error (no momentum, no replay).
-             *     Calibrated on EBII (docs/calibration.md §4, 10 trials × 2,000,000 steps, last sixth): the
-             *     spec's 0.1 held energy 0.07, 0.03 held 0.10 (0.15 with T = 0.05), 0.01 learned too slowly
-             *     (0.05), 0.05 lost some trials (0.12 ± 0.04).
-             * @default 0.03
+             *     Calibrated on EBII in `gadanho2003v3` with `temperature` (docs/calibration.md §11, 20 trials
+             *     × 3,000,000 steps, last 500,000): at T 0.2, 0.05 pinned 17 of 20 trials against a wall, 0.03
+             *     held energy 0.521 ± 0.010 and pinned 5 of the reproduction's 100 late, 0.02 0.528, 0.015
+             *     0.551 and 0.01 0.545 (still rising) with none pinned; a smaller step lets a lower T exploit
+             *     without the weights drifting into the trap (0.015 at T 0.1: 0.601 and 0.603 on two seed
+             *     sets). The first calibration (§4, `gadanho2003`) had chosen 0.03 over the spec's 0.1.
+             * @default 0.015
              */
             learning_rate: number;
             /**
@@ -2914,14 +2921,14 @@ export interface components {
             gamma: number;
             /**
              * Temperature
-             * @description [DEFAULT D15] Boltzmann–Gibbs temperature T. Calibrated on EBII with γ = 0.7 in
-             *     `gadanho2003v3` (docs/calibration.md §9, 20 × 3,000,000 steps, last 500,000): 0.2 held
-             *     energy 0.521 ± 0.010 with no trial trapped, 0.3 0.373 ± 0.016, 0.15 (8 trials) 0.501 with
-             *     one trial pinned. In `gadanho2003v2` (§7, 8 × 3,000,000) 0.05 and 0.1 ended in the pinned
-             *     trap of `gamma` and 0.2 lost a trial to it, so 0.3 was chosen there (20 × 3,000,000: 0.475
-             *     ± 0.015); v3's push off a side contact removes that trap. (The first calibration's 0.05 was
-             *     chosen with γ = 0.9 in gadanho2003.)
-             * @default 0.2
+             * @description [DEFAULT D15] Boltzmann–Gibbs temperature T. Calibrated on EBII with γ = 0.7 and η 0.015
+             *     in `gadanho2003v3` (docs/calibration.md §11, 20 × 3,000,000 steps, last 500,000): 0.2 held
+             *     energy 0.551 ± 0.017, 0.15 0.574 and 0.581 (two seed sets), 0.1 0.601 ± 0.025 and 0.603
+             *     with collisions 0.74 % (paper 1.21) and reinforcement +0.10, none pinned: the setting nearest
+             *     the paper's EBII energy (0.61 ± 0.03) on two seed sets (0.075 held 0.629, and η 0.01 at 0.1
+             *     0.636). With η 0.03 (§9) a T below 0.2 pinned trials against a wall (in `gadanho2003v2`, §7,
+             *     already at 0.2, so 0.3 was chosen there).
+             * @default 0.1
              */
             temperature: number;
             /**
