@@ -13,6 +13,7 @@ import gzip
 import json
 from pathlib import Path
 
+import numpy as np
 import pytest
 from scipy import stats
 
@@ -67,12 +68,45 @@ def test_the_current_reproduction_is_what_make_reproduce_would_run_today() -> No
 def test_only_cognitive_learning_beats_no_learning_over_the_papers_protocol() -> None:
     """Issue 4's learnability criterion, on the reproduction (100 trials × 3,000,000 steps, the
     last 500,000): only-cognitive's reinforcement above no-learning's, Welch p < 0.01 (measured
-    −0.467 ± 0.005 against −0.490 ± 0.004, p = 1 · 10⁻¹⁰). The files are this code's results:
-    the tests above and below pin their specs and rerun their trials."""
+    −0.470 against −0.487, p = 1 · 10⁻⁵). The files are this code's results: the tests above
+    and below pin their specs and rerun their trials."""
     runs = [load_results(CURRENT.final_path(c)) for c in ("only-cognitive", "no-learning")]
     rules, none = (r.curves["reinforcement"][:, -r.summary_periods :].mean(axis=1) for r in runs)
     assert rules.mean() > none.mean()
     assert stats.ttest_ind(rules, none, equal_var=False).pvalue < 0.01
+
+
+def summary(controller: str, indicator: str) -> np.ndarray:
+    """Each trial's mean of `indicator` over the reproduction's summary window."""
+    run = load_results(CURRENT.final_path(controller))
+    return run.curves[indicator][:, -run.summary_periods :].mean(axis=1)
+
+
+def ci95(values: np.ndarray) -> tuple[float, float]:
+    """The mean's 95 % CI (Student t over trials)."""
+    half = stats.t.ppf(0.975, len(values) - 1) * values.std(ddof=1) / np.sqrt(len(values))
+    return float(values.mean() - half), float(values.mean() + half)
+
+
+def test_ebii_learns_the_task_over_the_papers_protocol() -> None:
+    """Issue 20's property 5 on the reproduction's EBII (100 trials, seed 2003; the Q-nets were
+    chosen on seed 1, docs/calibration.md §11): energy ≥ 0.45, collisions ≤ 2.5 %,
+    reinforcement > 0, each bound outside the CI (measured 0.610 ± 0.005, 0.75 ± 0.01 %,
+    +0.112 ± 0.008), and no trial pinned (a period of ≥ 50 % collisions)."""
+    assert ci95(summary("ebii", "energy"))[0] >= 0.45
+    assert ci95(summary("ebii", "collisions"))[1] <= 2.5
+    assert ci95(summary("ebii", "reinforcement"))[0] > 0
+    run = load_results(CURRENT.final_path("ebii"))
+    assert not (run.curves["collisions"] >= 50).any()
+
+
+def test_eb_is_competent_over_the_papers_protocol() -> None:
+    """Issue 20's target 8 on the reproduction's EB: collisions ≤ 3 %, energy ≥ 0.3, every trial
+    ends moving (measured 1.00 ± 0.12 %, 0.481 ± 0.005, 100 of 100)."""
+    assert ci95(summary("eb", "collisions"))[1] <= 3.0
+    assert ci95(summary("eb", "energy"))[0] >= 0.3
+    run = load_results(CURRENT.final_path("eb"))
+    assert run.end_states is not None and run.end_states.get("moving") == CURRENT.trials
 
 
 @pytest.mark.parametrize("controller", ["ebii", "alec-ii", "eb"])
