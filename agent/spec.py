@@ -304,7 +304,8 @@ class QNetSpec(Frozen):
     held energy 0.521 ± 0.010 and pinned 5 of the reproduction's 100 late, 0.02 0.528, 0.015
     0.551 and 0.01 0.545 (still rising) with none pinned; a smaller step lets a lower T exploit
     without the weights drifting into the trap (0.015 at T 0.1: 0.601 and 0.603 on two seed
-    sets). The first calibration (§4, `gadanho2003`) had chosen 0.03 over the spec's 0.1."""
+    sets). Not stable for ever: run to 4,500,000 steps, EBII's energy falls after 2.5 M (0.427
+    over the last 500,000; §11). The first calibration (§4) had chosen 0.03 over the spec's 0.1."""
     gamma: Annotated[float, Field(ge=0, lt=1)] = 0.7
     """[DEFAULT D15] discount factor γ, per trigger (per decision, not per step). Calibrated on
     EBII (docs/calibration.md §7, 8 × 1,500,000 steps): with the spec's 0.9 EBII learned the
