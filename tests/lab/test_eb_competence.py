@@ -11,13 +11,11 @@ from __future__ import annotations
 from collections.abc import Callable
 from typing import Any
 
-import numpy as np
 import pytest
 
 from agent.presets import get_preset
-from lab.results import end_state
+from lab.results import end_state, summarise
 from lab.spec import ExperimentSpec
-from lab.stats import summary
 from sim.spec import DEFAULT_WORLD, world_preset
 
 EB = ExperimentSpec(
@@ -40,13 +38,10 @@ def test_eb_avoids_walls_never_ends_pinned_and_feeds(
     first reconstruction spent 95–100 % there), energy ≥ 0.3 (the mean: 20 trials gave 0.322 ±
     0.017 and, with seed 2, 0.331 ± 0.015) over the last 500,000 steps."""
     logs, _, _ = background_run(EB)
-    window = EB.summary_periods()
-    curves = {
-        k: np.array([[p[k] for p in t.periods] for t in logs]) for k in ("energy", "collisions")
-    }
-    collisions = summary(curves["collisions"], window)
-    energy = summary(curves["energy"], window)
+    cells = summarise(EB, logs)
+    collisions, energy = cells["collisions"], cells["energy"]
     assert [end_state(t.periods[-1], EB) for t in logs] == ["moving"] * EB.trials
-    assert curves["collisions"].max() < 50.0, "a trial was pinned against a wall for a period"
+    worst = max(p["collisions"] for t in logs for p in t.periods)
+    assert worst < 50.0, "a trial was pinned against a wall for a period"
     assert collisions["mean"] + collisions["ci95"] <= 3.0, collisions
     assert energy["mean"] >= 0.3, energy

@@ -9,17 +9,18 @@ current preset would run (`make reproduce`)."""
 
 from __future__ import annotations
 
+import functools
 import gzip
 import json
 from pathlib import Path
 
-import numpy as np
 import pytest
 from scipy import stats
 
-from lab.report import load_results
+from lab.report import Results, load_results
 from lab.reproduce import REPRODUCTION_WORLD, Plan, paper_controllers, reproduction_controllers
 from lab.results import ResultsDocument, run_experiment
+from lab.stats import summary
 from sim.spec import world_preset
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -65,27 +66,29 @@ def test_the_current_reproduction_is_what_make_reproduce_would_run_today() -> No
         assert all(t.end_state is not None for t in doc.trials)
 
 
+@functools.cache
+def current_run(controller: str) -> Results:
+    """The current reproduction's results of one controller, read once per test session."""
+    return load_results(CURRENT.final_path(controller))
+
+
 def test_only_cognitive_learning_beats_no_learning_over_the_papers_protocol() -> None:
     """Issue 4's learnability criterion, on the reproduction (100 trials × 3,000,000 steps, the
     last 500,000): only-cognitive's reinforcement above no-learning's, Welch p < 0.01 (measured
     −0.470 against −0.487, p = 1 · 10⁻⁵). The files are this code's results: the tests above
     and below pin their specs and rerun their trials."""
-    runs = [load_results(CURRENT.final_path(c)) for c in ("only-cognitive", "no-learning")]
+    runs = [current_run(c) for c in ("only-cognitive", "no-learning")]
     rules, none = (r.curves["reinforcement"][:, -r.summary_periods :].mean(axis=1) for r in runs)
     assert rules.mean() > none.mean()
     assert stats.ttest_ind(rules, none, equal_var=False).pvalue < 0.01
 
 
-def summary(controller: str, indicator: str) -> np.ndarray:
-    """Each trial's mean of `indicator` over the reproduction's summary window."""
-    run = load_results(CURRENT.final_path(controller))
-    return run.curves[indicator][:, -run.summary_periods :].mean(axis=1)
-
-
-def ci95(values: np.ndarray) -> tuple[float, float]:
-    """The mean's 95 % CI (Student t over trials)."""
-    half = stats.t.ppf(0.975, len(values) - 1) * values.std(ddof=1) / np.sqrt(len(values))
-    return float(values.mean() - half), float(values.mean() + half)
+def ci95(controller: str, indicator: str) -> tuple[float, float]:
+    """The 95 % CI (Student t over trials) of the reproduction's table cell for `indicator`
+    (`lab.stats.summary`: each trial's mean over the summary window)."""
+    run = current_run(controller)
+    cell = summary(run.curves[indicator], run.summary_periods, "t")
+    return cell["mean"] - cell["ci95"], cell["mean"] + cell["ci95"]
 
 
 def test_ebii_learns_the_task_over_the_papers_protocol() -> None:
@@ -93,19 +96,18 @@ def test_ebii_learns_the_task_over_the_papers_protocol() -> None:
     chosen on seed 1, docs/calibration.md §11): energy ≥ 0.45, collisions ≤ 2.5 %,
     reinforcement > 0, each bound outside the CI (measured 0.610 ± 0.005, 0.75 ± 0.01 %,
     +0.112 ± 0.008), and no trial pinned (a period of ≥ 50 % collisions)."""
-    assert ci95(summary("ebii", "energy"))[0] >= 0.45
-    assert ci95(summary("ebii", "collisions"))[1] <= 2.5
-    assert ci95(summary("ebii", "reinforcement"))[0] > 0
-    run = load_results(CURRENT.final_path("ebii"))
-    assert not (run.curves["collisions"] >= 50).any()
+    assert ci95("ebii", "energy")[0] >= 0.45
+    assert ci95("ebii", "collisions")[1] <= 2.5
+    assert ci95("ebii", "reinforcement")[0] > 0
+    assert not (current_run("ebii").curves["collisions"] >= 50).any()
 
 
 def test_eb_is_competent_over_the_papers_protocol() -> None:
     """Issue 20's target 8 on the reproduction's EB: collisions ≤ 3 %, energy ≥ 0.3, every trial
     ends moving (measured 1.00 ± 0.12 %, 0.481 ± 0.005, 100 of 100)."""
-    assert ci95(summary("eb", "collisions"))[1] <= 3.0
-    assert ci95(summary("eb", "energy"))[0] >= 0.3
-    run = load_results(CURRENT.final_path("eb"))
+    assert ci95("eb", "collisions")[1] <= 3.0
+    assert ci95("eb", "energy")[0] >= 0.3
+    run = current_run("eb")
     assert run.end_states is not None and run.end_states.get("moving") == CURRENT.trials
 
 
