@@ -246,7 +246,11 @@ class QBank:
         else:
             g_z = step_t * nets[..., self.n_inputs + 1] * (1.0 - h_prev * h_prev)  # 1 − h²
         g_w1b1 = g_z[..., None] * x[0]
-        # Gradient descent on ½·td² is θ += η·td·∂Q/∂θ.
+        if spec.weight_decay > 0:  # θ·(1 − ηλ) on net a_prev, θ·1 (exact) on the others
+            decay = np.ones((idx.shape[0], self.n_behaviours, 1, 1))
+            decay[rows, a_prev] = _decay_factor(spec)
+            nets.mul_(torch.from_numpy(decay))
+        # Gradient descent on ½·td² (+ ½λ‖θ‖²) is θ += η·td·∂Q/∂θ (− ηλθ).
         nets.add_(torch.cat((g_w1b1, g_w2[..., None]), dim=-1))
 
         # 3. Scatter the updated nets back; Q(x_now) with the new weights for the next selection.
@@ -313,6 +317,7 @@ class QBank:
             act,
             spec.gamma,
             spec.learning_rate,
+            _decay_factor(spec),
             self._sigmoid,
             spec.learning,
             q,
@@ -328,6 +333,11 @@ class QBank:
         return TriggerResult(td, q_prev, q[0])
 
 
+def _decay_factor(spec: QNetSpec) -> float:
+    """1 − η·λ: the factor an SGD step with weight decay λ scales the updated net by."""
+    return 1.0 - spec.learning_rate * spec.weight_decay
+
+
 _CHECKED: dict[tuple[object, ...], bool] = {}
 
 
@@ -335,7 +345,14 @@ def compiled_path_ok(spec: QNetSpec, n_inputs: int = 6, n_behaviours: int = 3) -
     """May `QBank` use `agent.q_kernels`? Only for rows shorter than 16, where this torch's row
     sums are checked to be `q_kernels._row_sum`'s order, and where a run of both paths on random
     nets, inputs and batch sizes agrees bit for bit; checked once per process and net shape."""
-    key = (spec.hidden, spec.activation, spec.learning, n_inputs, n_behaviours)
+    key = (
+        spec.hidden,
+        spec.activation,
+        spec.learning,
+        spec.weight_decay > 0,
+        n_inputs,
+        n_behaviours,
+    )
     if key not in _CHECKED:
         _CHECKED[key] = (
             max(n_inputs, spec.hidden) + 1 <= qk.MAX_ROW
@@ -423,7 +440,10 @@ class NaiveQAgent:
                 hidden.bias.copy_(torch.from_numpy(init["b1"][b]))
                 out.weight.copy_(torch.from_numpy(init["W2"][b][None, :]))
                 out.bias.copy_(torch.from_numpy(init["b2"][b : b + 1]))
-        self.optimizer = torch.optim.SGD(self.nets.parameters(), lr=spec.learning_rate)
+        # Only net a_prev gets a gradient (the others' stay None), so only it decays.
+        self.optimizer = torch.optim.SGD(
+            self.nets.parameters(), lr=spec.learning_rate, weight_decay=spec.weight_decay
+        )
 
     def _q(self, x: Tensor) -> Tensor:
         return torch.cat([net(x) for net in self.nets])

@@ -40,7 +40,17 @@ def _derive(base: ControllerSpec, name: str, **update: Any) -> ControllerSpec:
     return ControllerSpec.model_validate(data)
 
 
-EBII = ControllerSpec(name="ebii", goal=GoalSpec(), triggers=TriggerSpec(), qnet=QNetSpec())
+WEIGHT_DECAY = 0.003
+"""[DEFAULT D14] `QNetSpec.weight_decay` of every Q-learning preset, calibrated on EBII in
+`gadanho2003v3` with η 0.015 and T 0.1 (docs/calibration.md §12, 20 trials, last 500,000 steps):
+without decay the weights grow for 3 M steps and energy sinks after 2.5 M (0.427 by 4.5 M steps);
+0.003 held 0.623 and 0.616 at 3 M steps on two seed sets and 0.576 at 4.5 M, 0.001 0.611 / 0.617
+and 0.521, 0.01 learned too slowly (0.557 / 0.544 at 3 M). Set here, not as the field's default,
+because that default (0) is what every spec stored before the field existed ran with."""
+
+EBII = ControllerSpec(
+    name="ebii", goal=GoalSpec(), triggers=TriggerSpec(), qnet=QNetSpec(weight_decay=WEIGHT_DECAY)
+)
 RANDOM = ControllerSpec(
     name="random", selector="random", qnet=None, triggers=TriggerSpec(mode="interval", interval=35)
 )

@@ -117,6 +117,7 @@ def td_update(
     act: FloatArray,
     gamma: float,
     learning_rate: float,
+    decay: float,
     sigmoid: bool,
     learning: bool,
     q: FloatArray,
@@ -129,7 +130,8 @@ def td_update(
     act[1]) with the weights before the update, the TD error, and one SGD step on every net of
     trials idx (the gradient scaled by η·td on net a_prev, by 0 elsewhere, exactly as the torch
     path); then, if learning, step 3's first layer at x_now with the new weights into z_next
-    (`pre_activation`; z_next may share act's memory, which is read by then)."""
+    (`pre_activation`; z_next may share act's memory, which is read by then). decay = 1 − η·λ
+    scales net a_prev before the step is added (weight decay; 1.0 skips it, as the torch path)."""
     x_prev = xs[0]
     n_in = x_prev.shape[1]
     n_w2 = n_in + 1
@@ -150,14 +152,18 @@ def td_update(
         step_a = learning_rate * td[k]
         for b in range(n_b):
             step = step_a if b == a_prev[k] else 0.0
+            f = decay if b == a_prev[k] else 1.0
             for u in range(n_u):
                 h = _hidden(act[0, k, b, u], sigmoid)
                 w2 = nets[i, b, u, n_w2]
                 g_w2 = h * step
                 # σ' = h(1 − h); tanh' = 1 − h²
                 g_z = (g_w2 * w2) * (1.0 - h) if sigmoid else (step * w2) * (1.0 - h * h)
+                if f != 1.0:  # the gradient above is at the weights before the decay
+                    for d in range(n_w2 + 1):
+                        nets[i, b, u, d] = nets[i, b, u, d] * f
                 for d in range(n_in):
                     nets[i, b, u, d] = nets[i, b, u, d] + g_z * x_prev[k, d]
                 nets[i, b, u, n_in] = nets[i, b, u, n_in] + g_z * 1.0
-                nets[i, b, u, n_w2] = w2 + g_w2
+                nets[i, b, u, n_w2] = nets[i, b, u, n_w2] + g_w2
     pre_activation(nets, idx, xs[1:], sigmoid, z_next, scratch)

@@ -306,6 +306,13 @@ class QNetSpec(Frozen):
     without the weights drifting into the trap (0.015 at T 0.1: 0.601 and 0.603 on two seed
     sets). Not stable for ever: run to 4,500,000 steps, EBII's energy falls after 2.5 M (0.427
     over the last 500,000; §11). The first calibration (§4) had chosen 0.03 over the spec's 0.1."""
+    weight_decay: Annotated[float, Field(ge=0, le=10)] = 0.0
+    """[DEFAULT D14] λ of an L2 penalty ½λ‖θ‖² on the updated net's parameters (weights and
+    biases): each SGD step is θ ← θ·(1 − η·λ) + η·td·∂Q/∂θ on net a_prev only, as
+    `torch.optim.SGD(weight_decay=λ)` on the one net that has a gradient. The paper names no
+    regulariser. 0 is plain SGD, bit for bit the nets before this field existed, so a stored spec
+    without it reads as what it ran; the paper's controllers use the calibrated
+    `agent.presets.WEIGHT_DECAY` (0.003, docs/calibration.md §12)."""
     gamma: Annotated[float, Field(ge=0, lt=1)] = 0.7
     """[DEFAULT D15] discount factor γ, per trigger (per decision, not per step). Calibrated on
     EBII (docs/calibration.md §7, 8 × 1,500,000 steps): with the spec's 0.9 EBII learned the
@@ -333,6 +340,15 @@ class QNetSpec(Frozen):
     triggers reaches the Q-nets only through state changes and predictions. (Measured on
     EBII, 8 trials × 400,000 steps: 'interval_mean' learned less — energy 0.01 against 0.06 —
     because averaging dilutes the event terms; `docs/calibration.md`.)"""
+
+    @model_validator(mode="after")
+    def _decay_below_one_step(self) -> Self:
+        if self.learning_rate * self.weight_decay >= 1:
+            raise ValueError(
+                "weight_decay: learning_rate × weight_decay must be below 1 (each step scales"
+                " the net by 1 − η·λ)"
+            )
+        return self
 
 
 class CognitiveSpec(Frozen):

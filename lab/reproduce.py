@@ -24,6 +24,8 @@ from multiprocessing import get_context
 from pathlib import Path
 from typing import Final
 
+from pydantic import ValidationError
+
 from agent.presets import get_preset
 from lab.paper import TABLES
 from lab.results import ResultsDocument, ResultsFormatError, run_experiment
@@ -103,7 +105,13 @@ def _done(path: Path, exp: ExperimentSpec) -> bool:
         doc = ResultsDocument.read(path, level="spec")
     except ResultsFormatError as exc:
         raise ReproductionError(f"{path}: unreadable ({exc}); remove it to re-run") from exc
-    if doc.spec_json != exp.model_dump(mode="json"):
+    # Compared as specs, not as JSON: a file written before a field with a neutral default was
+    # added (e.g. QNetSpec.weight_decay 0, bit for bit the older nets) still holds `exp`'s results.
+    try:
+        same = ExperimentSpec.model_validate(doc.spec_json) == exp
+    except ValidationError as exc:
+        raise ReproductionError(f"{path}: its spec is no longer valid ({exc}); remove it") from exc
+    if not same:
         raise ReproductionError(
             f"{path}: made with a different experiment spec; remove it or choose another --out"
         )

@@ -30,8 +30,10 @@ from agent.spec import QNetSpec
 SPECS = {
     "sigmoid-10": QNetSpec(),
     "tanh-7": QNetSpec(activation="tanh", hidden=7, learning_rate=0.2, gamma=0.8),
+    "decay": QNetSpec(learning_rate=0.1, weight_decay=0.5),
 }
-"""The default net and a variant exercising the other activation, width, η and γ."""
+"""The default net, a variant exercising the other activation, width, η and γ, and one with
+weight decay (ηλ = 0.05, large enough that a wrong factor or a decayed bystander net shows)."""
 
 Trigger = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]
 
@@ -124,6 +126,34 @@ def test_td_uses_values_before_the_update_and_q_now_after(spec: QNetSpec) -> Non
         assert_bits_equal(out.td, (reward + spec.gamma * before_now.max(-1)) - before_prev)
         assert_bits_equal(out.q_now, bank.q_values(idx, x_now))
         assert not np.array_equal(out.q_now, before_now)
+
+
+def test_weight_decay_shrinks_the_updated_net_by_eta_lambda() -> None:
+    """The same step with and without decay differs by −ηλθ on net a_prev, every parameter
+    (the gradient is taken at the weights before the decay), and not at all on the other nets."""
+    plain, spec = QNetSpec(), QNetSpec(weight_decay=0.2)
+    a, b = QBank(plain, range(4)), QBank(spec, range(4))
+    rng = np.random.default_rng(3)
+    theta = []
+    for i in range(4):  # nonzero biases too, so that their decay shows
+        state = {k: rng.uniform(-0.5, 0.5, v.shape) for k, v in a.get_state(i).items()}
+        a.set_state(i, state)
+        b.set_state(i, state)
+        theta.append(state)
+    trig = random_trigger(rng, np.array([2, 0, 3]))
+    a.trigger(*trig)
+    b.trigger(*trig)
+    eta_lambda = spec.learning_rate * spec.weight_decay
+    moved = dict(zip(trig[0].tolist(), trig[2].tolist(), strict=True))
+    for i in range(4):
+        for name in PARAM_NAMES:
+            diff = b.get_state(i)[name] - a.get_state(i)[name]
+            for net in range(3):
+                if moved.get(i) == net:
+                    want = -eta_lambda * theta[i][name][net]
+                    np.testing.assert_allclose(diff[net], want, rtol=1e-9, atol=1e-15)
+                else:
+                    assert np.all(diff[net] == 0.0), (i, name, net)
 
 
 def test_only_the_previous_behaviours_net_of_triggering_trials_changes() -> None:

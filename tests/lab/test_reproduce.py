@@ -105,6 +105,24 @@ def test_results_of_another_spec_are_refused_not_mixed(tmp_path: Path) -> None:
     assert plan(tmp_path).final_path("random").read_bytes() == stored
 
 
+def test_a_file_from_before_a_field_is_read_as_what_it_ran(tmp_path: Path) -> None:
+    """A stored spec is compared as a spec: a key it lacks (written before the field existed)
+    takes the field's default, the setting it ran with. So a missing neutral field is still the
+    same experiment, and a file of plain-SGD nets (no `weight_decay`, the default 0) is not the
+    presets' λ 0.003 experiment and is refused, never mixed."""
+    p = plan(tmp_path)
+    reproduce(p, jobs=1, echo=lambda _: None)
+    path = p.final_path("alec-ii")
+    doc = read_json(path)
+    assert doc["spec"]["controller"]["cognitive"].pop("t_modify") is None
+    path.write_bytes(gzip.compress(json.dumps(doc).encode()))
+    assert rerun(p) == ["0 chunk(s) to run of 2 controller(s)"]
+    assert doc["spec"]["controller"]["qnet"].pop("weight_decay") == 0.003
+    path.write_bytes(gzip.compress(json.dumps(doc).encode()))
+    with pytest.raises(ReproductionError, match=r"alec-ii\.json\.gz: made with a different"):
+        rerun(p)
+
+
 def test_a_truncated_file_is_reported(tmp_path: Path) -> None:
     p = plan(tmp_path)
     path = p.final_path("random")

@@ -1119,6 +1119,7 @@ export interface components {
              *       "activation": "sigmoid",
              *       "init_scale": 0.01,
              *       "learning_rate": 0.015,
+             *       "weight_decay": 0,
              *       "gamma": 0.7,
              *       "temperature": 0.1,
              *       "learning": true,
@@ -2908,6 +2909,17 @@ export interface components {
              * @default 0.015
              */
             learning_rate: number;
+            /**
+             * Weight Decay
+             * @description [DEFAULT D14] λ of an L2 penalty ½λ‖θ‖² on the updated net's parameters (weights and
+             *     biases): each SGD step is θ ← θ·(1 − η·λ) + η·td·∂Q/∂θ on net a_prev only, as
+             *     `torch.optim.SGD(weight_decay=λ)` on the one net that has a gradient. The paper names no
+             *     regulariser. 0 is plain SGD, bit for bit the nets before this field existed, so a stored spec
+             *     without it reads as what it ran; the paper's controllers use the calibrated
+             *     `agent.presets.WEIGHT_DECAY` (0.003, docs/calibration.md §12).
+             * @default 0
+             */
+            weight_decay: number;
             /**
              * Gamma
              * @description [DEFAULT D15] discount factor γ, per trigger (per decision, not per step). Calibrated on
