@@ -93,9 +93,9 @@ def ci95(controller: str, indicator: str) -> tuple[float, float]:
 
 def test_ebii_learns_the_task_over_the_papers_protocol() -> None:
     """Issue 20's property 5 on the reproduction's EBII (100 trials, seed 2003; the Q-nets were
-    chosen on seed 1, docs/calibration.md §11): energy ≥ 0.45, collisions ≤ 2.5 %,
-    reinforcement > 0, each bound outside the CI (measured 0.610 ± 0.005, 0.75 ± 0.01 %,
-    +0.112 ± 0.008), and no trial pinned (a period of ≥ 50 % collisions)."""
+    chosen on seeds 1 and 2, docs/calibration.md §11–§12): energy ≥ 0.45, collisions ≤ 2.5 %,
+    reinforcement > 0, each bound outside the CI (measured 0.620 ± 0.005, 0.77 ± 0.01 %,
+    +0.116 ± 0.007), and no trial pinned (a period of ≥ 50 % collisions)."""
     assert ci95("ebii", "energy")[0] >= 0.45
     assert ci95("ebii", "collisions")[1] <= 2.5
     assert ci95("ebii", "reinforcement")[0] > 0
@@ -104,7 +104,7 @@ def test_ebii_learns_the_task_over_the_papers_protocol() -> None:
 
 def test_eb_is_competent_over_the_papers_protocol() -> None:
     """Issue 20's target 8 on the reproduction's EB: collisions ≤ 3 %, energy ≥ 0.3, every trial
-    ends moving (measured 1.00 ± 0.12 %, 0.481 ± 0.005, 100 of 100)."""
+    ends moving (measured 0.85 ± 0.01 %, 0.553 ± 0.005, 100 of 100)."""
     assert ci95("eb", "collisions")[1] <= 3.0
     assert ci95("eb", "energy")[0] >= 0.3
     run = current_run("eb")

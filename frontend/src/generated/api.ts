@@ -2904,8 +2904,9 @@ export interface components {
              *     held energy 0.521 ± 0.010 and pinned 5 of the reproduction's 100 late, 0.02 0.528, 0.015
              *     0.551 and 0.01 0.545 (still rising) with none pinned; a smaller step lets a lower T exploit
              *     without the weights drifting into the trap (0.015 at T 0.1: 0.601 and 0.603 on two seed
-             *     sets). Not stable for ever: run to 4,500,000 steps, EBII's energy falls after 2.5 M (0.427
-             *     over the last 500,000; §11). The first calibration (§4) had chosen 0.03 over the spec's 0.1.
+             *     sets). Not stable for ever without weight decay: run to 4,500,000 steps, EBII's energy falls
+             *     after 2.5 M (0.427 over the last 500,000; §11; 0.576 with the presets' decay, §12). The
+             *     first calibration (§4) had chosen 0.03 over the spec's 0.1.
              * @default 0.015
              */
             learning_rate: number;
