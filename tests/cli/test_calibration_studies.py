@@ -78,7 +78,11 @@ def test_probe_runs_and_reports_each_trial() -> None:
     )
     assert res.exit_code == 0, res.output
     lines = res.stdout.splitlines()
-    assert lines[0].startswith("no-learning: trial") and len(lines) == 7
-    assert "releases per 1,000 steps" in lines[-1]
+    assert lines[0].startswith("no-learning: trial") and len(lines) == 14
+    assert lines[2].startswith("  0 ") and lines[3].startswith("  1 ")
+    assert "releases per 1,000 steps" in lines[6] and "releases begin" in lines[7]
+    assert [line.split(":")[0] for line in lines[-4:]] == [
+        f"energy {c}" for c in ("optimal", "acceptable", "deficient", "dangerous")
+    ]
     bad = runner.invoke(app, ["probe", "--controller", "ebii", "--steps", "1200", "--last", "0"])
     assert bad.exit_code == 2 and "last" in bad.stderr
