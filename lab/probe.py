@@ -27,7 +27,7 @@ from agent.homeostasis import CATEGORY_NAMES
 from agent.spec import BEHAVIOURS, VARIABLES, Categories
 from lab.runner import Batch
 from lab.spec import ExperimentSpec
-from lab.stats import across_trials
+from lab.stats import across_trials_text
 from sim.kernels import SRC_ON, SRC_WINDOW
 
 AVOID: Final = BEHAVIOURS.index("avoid_obstacles")
@@ -42,13 +42,9 @@ DOMINANT: Final = 0.95
 """A trial 'spends its steps in one behaviour' when one has at least this share."""
 
 
-PER_TRIAL: Final = ("use", "positive", "with_bonus", "released", "gained", "used", "empty", "dark")
-"""The `Tally` fields kept per trial, so that the report gives their mean ± 95 % CI over trials."""
-
-
 @dataclass
 class Tally:
-    """What the probed steps add up to. Per trial (`PER_TRIAL`) or pooled over trials."""
+    """What the probed steps add up to, per trial or pooled over trials."""
 
     trials: int
     use: np.ndarray = field(init=False)
@@ -66,11 +62,8 @@ class Tally:
     empty: np.ndarray = field(init=False)
     """Per trial: steps with no energy left."""
     dark: np.ndarray = field(init=False)
-    """Per trial: source-steps with the lamp off, exhausted and recovering (`SRC_ON` 0)."""
-    sources: int = 0
-    """Sources per trial."""
-    avoiding: int = 0
-    """Releases with the robot avoiding obstacles `LOOK_AFTER` steps after the start."""
+    """Per trial: steps × the share of its sources with the lamp off, exhausted and recovering
+    (`SRC_ON` 0)."""
     started: np.ndarray = field(init=False)
     """Releases by how they began (`START_GROUPS` order)."""
     avoiding_by: np.ndarray = field(init=False)
@@ -83,9 +76,14 @@ class Tally:
     """Energy categories (Table 2, `CATEGORY_NAMES` order) × behaviours: steps in each."""
 
     def __post_init__(self) -> None:
-        for name in PER_TRIAL:
-            setattr(self, name, np.zeros(self.trials))
         self.use = np.zeros((self.trials, len(BEHAVIOURS)))
+        self.positive = np.zeros(self.trials)
+        self.with_bonus = np.zeros(self.trials)
+        self.released = np.zeros(self.trials)
+        self.gained = np.zeros(self.trials)
+        self.used = np.zeros(self.trials)
+        self.empty = np.zeros(self.trials)
+        self.dark = np.zeros(self.trials)
         self.by_energy = np.zeros((len(CATEGORY_NAMES), len(BEHAVIOURS)))
         self.started = np.zeros(len(START_GROUPS), dtype=np.int64)
         self.avoiding_by = np.zeros(len(START_GROUPS), dtype=np.int64)
@@ -95,13 +93,10 @@ class Tally:
         """Energy releases started, over all trials."""
         return int(self.released.sum())
 
-
-def _cell(per_trial: np.ndarray, digits: int) -> str:
-    """Mean ± 95 % CI over trials (`lab.stats.across_trials`); the mean alone for one trial."""
-    if per_trial.size < 2:
-        return f"{per_trial.mean():.{digits}f}"
-    s = across_trials(per_trial)
-    return f"{s['mean']:.{digits}f} ± {s['ci95']:.{digits}f}"
+    @property
+    def avoiding(self) -> int:
+        """Releases with the robot avoiding obstacles `LOOK_AFTER` steps after the start."""
+        return int(self.avoiding_by.sum())
 
 
 @dataclass(frozen=True)
@@ -137,8 +132,8 @@ class Probe:
         lines += [
             f"{dominant} of {n} trials spend ≥ {100 * DOMINANT:.0f} % of their steps in one "
             "behaviour",
-            "share of all steps: " + " / ".join(_cell(s, 3) for s in share.T),
-            f"releases per 1,000 steps {_cell(1000 * t.released / self.steps, 2)}, "
+            "share of all steps: " + " / ".join(across_trials_text(s, 3) for s in share.T),
+            f"releases per 1,000 steps {across_trials_text(1000 * t.released / self.steps, 2)}, "
             f"avoiding {LOOK_AFTER} steps after the start {t.avoiding / per:.2f}, "
             f"energy gained per release {t.gained.sum() / per:.3f}",
             *self._release_triggers(),
@@ -147,13 +142,13 @@ class Probe:
         return lines
 
     def _by_energy(self) -> list[str]:
-        t, k = self.tally, 1000 / self.steps
+        t, k, ci = self.tally, 1000 / self.steps, across_trials_text
         steps = t.by_energy.sum()
         lines = [
-            f"per 1,000 steps the energy level falls by {_cell(k * t.used, 4)} and rises by "
-            f"{_cell(k * t.gained, 4)} in release windows; steps with no energy left "
-            f"{_cell(t.empty / self.steps, 3)}; sources dark (exhausted) "
-            f"{_cell(t.dark / (max(t.sources, 1) * self.steps), 2)} of the time"
+            f"per 1,000 steps the energy level falls by {ci(k * t.used, 4)} and rises by "
+            f"{ci(k * t.gained, 4)} in release windows; steps with no energy left "
+            f"{ci(t.empty / self.steps, 3)}; sources dark (exhausted) "
+            f"{ci(t.dark / self.steps, 2)} of the time"
         ]
         for name, row in zip(CATEGORY_NAMES, t.by_energy, strict=True):
             shares = " / ".join(f"{s:.2f}" for s in row / max(row.sum(), 1))
@@ -187,7 +182,6 @@ def _tally(batch: Batch, start: int, steps: int) -> Tally:
     n, rows = len(batch.indices), np.arange(len(batch.indices))
     bands = batch.exp.controller.goal.energy
     out, world, ctrl = Tally(n), batch.world, batch.ctrl
-    out.sources = world.src.shape[1]
     window, energy = world.src[:, :, SRC_WINDOW].copy(), world.energy.copy()
     look: dict[int, tuple[np.ndarray, np.ndarray]] = {}
     for t in range(start, steps):  # one step at a time: the tally reads the per-step state
@@ -206,7 +200,6 @@ def _tally(batch: Batch, start: int, steps: int) -> Tally:
         look[t + LOOK_AFTER] = (started, group)
         seen, seen_group = look.pop(t, (started[:0], group[:0]))
         avoiding = ctrl.behaviour[seen] == AVOID
-        out.avoiding += int(avoiding.sum())
         np.add.at(out.avoiding_by, seen_group[avoiding], 1)
         open_ = (window > 0).any(axis=1) | (now > 0).any(axis=1)
         out.gained += np.where(open_, np.clip(world.energy - energy, 0, None), 0.0)
@@ -220,7 +213,7 @@ def _count_energy(out: Tally, batch: Batch, bands: Categories, before: np.ndarra
     world, behaviour = batch.world, batch.ctrl.behaviour
     np.add.at(out.by_energy, (_energy_category(world.energy, bands), behaviour), 1)
     out.empty += world.energy <= 0
-    out.dark += (world.src[:, :, SRC_ON] == 0).sum(axis=1)
+    out.dark += (world.src[:, :, SRC_ON] == 0).mean(axis=1)
     out.used += np.clip(before - world.energy, 0, None)
 
 

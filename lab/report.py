@@ -31,7 +31,7 @@ from lab.paper import (
     Value,
 )
 from lab.results import ResultsDocument
-from lab.stats import FloatArray, across_trials, curve_stats, summary
+from lab.stats import FloatArray, across_trials_text, curve_stats, summary
 
 if TYPE_CHECKING:
     from matplotlib.axes import Axes
@@ -438,14 +438,6 @@ def end_states_markdown(runs: Sequence[Results], labels: Sequence[str]) -> list[
 END_STATES: Final = ("moving", "bumping", "stationary")
 
 
-def _mean_ci(values: Sequence[float]) -> str:
-    """Per-trial values as a table cell: the same mean ± CI as the indicator cells."""
-    if len(values) < 2:
-        return f"{values[0]:.1f} (1 trial)"
-    cell = across_trials(values)
-    return f"{cell['mean']:.1f} ± {cell['ci95']:.1f}"
-
-
 def decisions_markdown(runs: Sequence[Results], labels: Sequence[str]) -> list[str]:
     """How often each controller decided, and how many rules the cognitive ones ended with."""
     rows = [i for i, r in enumerate(runs) if r.trigger_rates is not None or r.rules is not None]
@@ -462,10 +454,10 @@ def decisions_markdown(runs: Sequence[Results], labels: Sequence[str]) -> list[s
     ]
     for i in rows:
         run = runs[i]
-        rates = "n/a" if run.trigger_rates is None else _mean_ci(run.trigger_rates)
+        rates = "n/a" if run.trigger_rates is None else across_trials_text(run.trigger_rates, 1)
         rules, spread = "—", "—"
         if run.rules is not None:
-            rules, spread = _mean_ci(run.rules), f"{min(run.rules)}–{max(run.rules)}"
+            rules, spread = across_trials_text(run.rules, 1), f"{min(run.rules)}–{max(run.rules)}"
         lines.append(_md_row([labels[i], rates, rules, spread]))
     return [*lines, ""]
 

@@ -142,6 +142,15 @@ def across_trials(values: ArrayLike) -> Summary:
     return summary(np.asarray(values, dtype=float)[:, None], 1)
 
 
+def across_trials_text(values: ArrayLike, digits: int) -> str:
+    """`across_trials` as text, "mean ± CI" to `digits` decimals; "mean (1 trial)" for one."""
+    arr = np.asarray(values, dtype=float)
+    if arr.size < 2:
+        return f"{arr.mean():.{digits}f} (1 trial)"
+    cell = across_trials(arr)
+    return f"{cell['mean']:.{digits}f} ± {cell['ci95']:.{digits}f}"
+
+
 # --- two-way layout controller × period ---------------------------------------------------------
 
 

@@ -37,8 +37,6 @@ def test_every_release_falls_in_one_start_group(ebii_probe: tuple[ExperimentSpec
     assert t.releases > 20, "the run must charge for the split to say anything"
     assert t.started.sum() == t.releases and len(t.started) == len(START_GROUPS)
     assert (t.avoiding_by <= t.started).all()
-    # A release that starts in the last LOOK_AFTER steps is never looked at again.
-    assert t.avoiding_by.sum() == t.avoiding
     assert t.by_welfare <= t.started[1] and t.by_prediction <= t.started[1]
     assert t.by_energy.sum() == t.use.sum() == 3 * LAST
 

@@ -18,6 +18,8 @@ from lab.stats import (
     MIN_TRIALS_SAME,
     Z95,
     RanovaResult,
+    across_trials,
+    across_trials_text,
     curve_stats,
     draw_selections,
     format_p,
@@ -438,3 +440,10 @@ def test_verdict_follows_the_paper(p_a: float, p_ab: float, expected: str) -> No
 def test_verdict_refuses_non_p_values(bad: float) -> None:
     with pytest.raises(ValueError, match="p-value"):
         verdict(bad, 0.5)
+
+
+def test_across_trials_text_is_the_cell_rounded() -> None:
+    values = [0.5, 0.7, 0.9, 0.65]
+    cell = across_trials(values)
+    assert across_trials_text(values, 3) == f"{cell['mean']:.3f} ± {cell['ci95']:.3f}"
+    assert across_trials_text([0.25], 2) == "0.25 (1 trial)"
