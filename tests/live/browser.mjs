@@ -3,8 +3,9 @@
 //
 //   node tests/live/browser.mjs URL [--screenshot FILE] [--wait-ms 3000] [--timeout-ms 60000]
 //
-// Reports: the pose text twice (`#alec-live-pose`, `wait-ms` apart), the rule count
-// (`#alec-live-rules[data-rules]`), the HTTP status of the page, console errors.
+// Reports: the pose text twice (`#alec-live-pose`, `wait-ms` apart), the rule table (count, rows,
+// highlighted rows and caption, read from one rendering), the HTTP status of the page, console
+// errors.
 import { mkdtempSync, rmSync } from "node:fs";
 import { createRequire } from "node:module";
 import { tmpdir } from "node:os";
@@ -78,16 +79,16 @@ try {
     await page.getByRole("tab", { name: "Rules" }).first().click();
     const rules = page.locator("#alec-live-rules").first();
     await rules.waitFor({ timeout: timeoutMs });
-    // The replay keeps running and re-renders the table: a count read between two equal
-    // readings of data-rules belongs to one rendering (a few tries while the table changes).
-    const count = async () => Number((await rules.getAttribute("data-rules")) ?? "-1");
-    for (let tries = 0; tries < 10; tries++) {
-      const before = await count();
-      result.ruleRows = await page.locator("tr.alec-rule").count();
-      result.matching = await page.locator('tr.alec-rule[data-matches="true"]').count();
-      result.rules = await count();
-      if (result.rules === before) break;
-    }
+    // The replay keeps running and re-renders the table, and the rule count can go down and
+    // back up (deletion, then extraction): the count, its rows and the highlighted rows are read
+    // in one evaluation of one rendered table, so they always belong to the same rendering.
+    const table = await rules.evaluate((el) => ({
+      rules: Number(el.getAttribute("data-rules") ?? "-1"),
+      ruleRows: el.querySelectorAll("tr.alec-rule").length,
+      matching: el.querySelectorAll('tr.alec-rule[data-matches="true"]').length,
+      header: el.firstElementChild?.textContent ?? "",
+    }));
+    Object.assign(result, table);
     if (screenshot) await page.screenshot({ path: screenshot.replace(/\.png$/, "-rules.png") });
   }
 } catch (e) {

@@ -166,6 +166,9 @@ def test_a_browser_watches_the_robot_move_and_sees_the_rules(
     assert seen["status"] == 200
     assert "mm" in seen["pose1"] and seen["pose1"] != seen["pose2"], seen  # the robot moves
     assert seen["rules"] > 0 and seen["ruleRows"] == seen["rules"], seen  # ALEC II has rules
+    # The table's visible caption agrees with the rows drawn under it (one rendering).
+    caption = f"{seen['rules']} rules · {seen['matching']} match the current state (highlighted)"
+    assert seen["header"] == caption, seen
     assert "running" in seen["behaviour"]
     assert shot.stat().st_size > 10_000
     if os.environ.get("ALEC_LIVE_SCREENSHOT"):
