@@ -61,15 +61,12 @@ def test_energy_categories_are_table_2s() -> None:
     assert _energy_category(values, bands).tolist() == want
 
 
-def test_releases_are_counted_once_each() -> None:
+def test_releases_are_counted_once_each(ebii_probe: tuple[ExperimentSpec, Probe]) -> None:
     """Releases started = releases ended (each takes one from the source's count) + windows
     open at the end − windows open at the start. A source re-armed by the robot leaving it
     (`release_needs_new_hit`, window −1 → 0) starts nothing."""
-    world = world_preset(DEFAULT_WORLD)
-    assert world.energy.release_needs_new_hit
-    exp = ExperimentSpec(
-        controller=get_preset("ebii"), world=world, trials=3, steps=STEPS, period=STEPS, seed=5
-    )
+    exp, p = ebii_probe
+    assert exp.world.energy.release_needs_new_hit
     batch = Batch(exp, range(exp.trials))
     batch.run_steps(0, STEPS - LAST)
     src = batch.world.src
@@ -81,4 +78,4 @@ def test_releases_are_counted_once_each() -> None:
         ended += np.clip(left - src[:, :, SRC_RELEASES], 0, None).sum(axis=1).astype(np.int64)
     open_at_end = (src[:, :, SRC_WINDOW] > 0).sum(axis=1)
     want = ended + open_at_end - open_at_start
-    assert probe(exp, LAST).tally.released.tolist() == want.tolist() and want.sum() > 20
+    assert p.tally.released.tolist() == want.tolist() and want.sum() > 20
